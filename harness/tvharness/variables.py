@@ -1,0 +1,150 @@
+"""The FMU's variables, read from its own ``modelDescription.xml`` (through fmpy).
+
+The harness keeps no copy of the FMU's variable table: names, types, start values,
+ranges, units and causalities come from the FMU being used, so a new parameter in
+the Rust table reaches every command without a Python change.
+
+- :func:`variables` -- ``{name: Variable}`` of an FMU (cached per file and mtime);
+- :func:`parameters`, :func:`outputs`, :func:`inputs` -- by causality, in table order;
+- :meth:`Variable.coerce` -- check a value against the variable's type and declared
+  ``min``/``max`` and return it as the Python type the FMU takes (``float``, ``int``,
+  ``bool``); a bad value raises :class:`ValueError` with a message naming the variable.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    value_reference: int
+    type: str                 # "Real" | "Integer" | "Boolean" | "String" | "Enumeration"
+    causality: str            # "parameter" | "input" | "output" | "local" | ...
+    variability: str
+    start: Any                # as the Python type of `type`, or None
+    min: float | int | None
+    max: float | int | None
+    unit: str | None
+    description: str
+
+    def coerce(self, value: Any) -> Any:
+        """``value`` as the FMU takes it, or ValueError naming what is wrong.
+
+        Real: an int or float (not a bool), finite, within [min, max].
+        Integer/Enumeration: an int (not a bool; a float only when it is integral),
+        within [min, max]. Boolean: a bool (or the int 0/1). String: a str.
+        """
+        n, t = self.name, self.type
+        if t == "Real":
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{n} must be a number ({self._range_text()}), got {value!r}")
+            x = float(value)
+            if not math.isfinite(x):
+                raise ValueError(f"{n} = {value!r} is not a finite number")
+        elif t in ("Integer", "Enumeration"):
+            if isinstance(value, bool):
+                raise ValueError(f"{n} must be an integer ({self._range_text()}), got {value!r}")
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            if not isinstance(value, int):
+                raise ValueError(f"{n} must be an integer ({self._range_text()}), got {value!r}")
+            x = value
+        elif t == "Boolean":
+            if isinstance(value, bool):
+                return value
+            if isinstance(value, int) and value in (0, 1):
+                return bool(value)
+            raise ValueError(f"{n} must be true or false, got {value!r}")
+        else:
+            if not isinstance(value, str):
+                raise ValueError(f"{n} must be a string, got {value!r}")
+            return value
+        if (self.min is not None and x < self.min) or (self.max is not None and x > self.max):
+            raise ValueError(f"{n} = {value!r} is outside its declared range {self._range_text()}")
+        return x
+
+    def _range_text(self) -> str:
+        lo = "-inf" if self.min is None else f"{self.min:g}"
+        hi = "inf" if self.max is None else f"{self.max:g}"
+        unit = f" {self.unit}" if self.unit else ""
+        return f"[{lo}, {hi}]{unit}"
+
+
+def _convert(type_: str, text):
+    if text is None:
+        return None
+    if type_ == "Real":
+        return float(text)
+    if type_ in ("Integer", "Enumeration"):
+        return int(text)
+    if type_ == "Boolean":
+        return str(text).lower() in ("true", "1")
+    return str(text)
+
+
+@lru_cache(maxsize=16)
+def _read(path: str, mtime_ns: int, size: int) -> dict[str, Variable]:
+    from fmpy import read_model_description
+
+    md = read_model_description(path)
+    out: dict[str, Variable] = {}
+    for v in md.modelVariables:
+        num = v.type in ("Real", "Integer", "Enumeration")
+        out[v.name] = Variable(
+            name=v.name, value_reference=int(v.valueReference), type=v.type,
+            causality=v.causality, variability=v.variability,
+            start=_convert(v.type, v.start),
+            min=_convert(v.type, v.min) if num else None,
+            max=_convert(v.type, v.max) if num else None,
+            unit=v.unit if v.type == "Real" else None,
+            description=v.description or "")
+    return out
+
+
+def variables(fmu: str | os.PathLike) -> dict[str, Variable]:
+    """Every variable of the FMU at ``fmu``, in the order of its modelDescription."""
+    p = Path(fmu)
+    st = p.stat()
+    return dict(_read(str(p.resolve()), st.st_mtime_ns, st.st_size))
+
+
+def _by_causality(fmu, causality: str) -> list[Variable]:
+    return [v for v in variables(fmu).values() if v.causality == causality]
+
+
+def parameters(fmu) -> dict[str, Variable]:
+    """The parameters (causality ``parameter``), by name, in table order."""
+    return {v.name: v for v in _by_causality(fmu, "parameter")}
+
+
+def outputs(fmu) -> list[str]:
+    """Names of the outputs, in table order."""
+    return [v.name for v in _by_causality(fmu, "output")]
+
+
+def inputs(fmu) -> list[str]:
+    """Names of the inputs, in table order."""
+    return [v.name for v in _by_causality(fmu, "input")]
+
+
+def start_values(fmu) -> dict[str, Any]:
+    """Start value of every parameter."""
+    return {n: v.start for n, v in parameters(fmu).items()}
+
+
+def check_parameters(fmu, params: dict) -> dict:
+    """``params`` checked against the FMU's parameters (names, types, declared ranges) and
+    coerced; raises ValueError naming the first bad entry (an unknown name lists the known)."""
+    known = parameters(fmu)
+    out = {}
+    for k, val in params.items():
+        if k not in known:
+            raise ValueError(f"the FMU has no parameter '{k}' (it has: {', '.join(known)})")
+        out[k] = known[k].coerce(val)
+    return out
