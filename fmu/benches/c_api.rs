@@ -1,0 +1,437 @@
+//! The C API's cost against the same model without FFI, and against the
+//! trivial FMU built from the same FMI layer. Prints figures; no timing
+//! assertions. Run (after `make fmu`, which also builds dist/Feedthrough.fmu):
+//!
+//! ```text
+//! cargo bench --locked -p tracked_vehicle --bench c_api
+//! ```
+//!
+//! The FMUs are loaded as an importer loads them: the binary for this
+//! platform is unzipped from `dist/<Model>.fmu` (`TV_FMU` overrides the
+//! TrackedVehicle FMU, `TV_FEEDTHROUGH_FMU` the trivial one) and opened with
+//! `dlopen`; the GUID is read from the packaged modelDescription.xml.
+//!
+//! Cases (TrackedVehicle at the Table 1 parameters, 4/2 rad/s after 1 s of
+//! simulation; `bs3` = solver 0, the paper's ode3 at h = 1 ms; `rb23` = the
+//! default solver):
+//!
+//! - `rust_step_1ms_*`: `do_step(1 ms)` through the model's Rust API: the same
+//!   model stepped without FFI (the baseline of the first target);
+//! - `rust_step_1s_*`: one `do_step(1 s)` through the Rust API, reported per
+//!   internal step (/1000 for solver 0): the solver's own cost per 1 ms with
+//!   no per-call overhead at all (the "plain" figure of issue 9);
+//! - `c_step_1ms_*`: `fmi2DoStep(t, 1 ms)` through the C API;
+//! - `rust_loop_1ms_*`: the control loop without FFI: set the 2 inputs, one
+//!   1-ms step, read the 13 outputs;
+//! - `c_loop_1ms_*`: the same loop through the C API (one `fmi2SetReal` of 2
+//!   values, `fmi2DoStep`, one `fmi2GetReal` of 13 values);
+//! - `trivial_loop_1ms`: the same loop on the trivial FMU (2 inputs, 13
+//!   outputs, no physics), the baseline of the second target.
+//!
+//! `TV_CALLGRIND=<case>:<n>` runs one case `n` times without criterion (for
+//! `valgrind --tool=callgrind`, see fmu/benches/callgrind.sh).
+
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
+use std::hint::black_box;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use criterion::Criterion;
+use model_description::vr;
+use tracked_vehicle::model::{Options, Params, SolverKind, TrackedVehicle};
+use tracked_vehicle::slave::Slave;
+
+const H: f64 = 1e-3;
+const OUTS: [u32; 13] = [
+    vr::X,
+    vr::Y,
+    vr::PSI,
+    vr::VX,
+    vr::VY,
+    vr::YAW_RATE,
+    vr::AX,
+    vr::AY,
+    vr::SLIP_L,
+    vr::SLIP_R,
+    vr::F_TL,
+    vr::F_TR,
+    vr::D_S,
+];
+
+// ---- a minimal importer ----------------------------------------------------
+
+type Component = *mut c_void;
+type Status = c_int;
+const OK: Status = 0;
+
+#[repr(C)]
+struct Callbacks {
+    logger: *const c_void,
+    allocate_memory: *const c_void,
+    free_memory: *const c_void,
+    step_finished: *const c_void,
+    component_environment: *mut c_void,
+}
+
+/// A no-op logger with the five fixed parameters (never called: logging is
+/// off and every call succeeds).
+unsafe extern "C" fn noop_logger(_: *mut c_void, _: *const c_char, _: Status, _: *const c_char, _: *const c_char) {}
+
+#[link(name = "dl")]
+extern "C" {
+    fn dlopen(filename: *const c_char, flags: c_int) -> *mut c_void;
+    fn dlsym(handle: *mut c_void, symbol: *const c_char) -> *mut c_void;
+    fn dlerror() -> *const c_char;
+}
+const RTLD_NOW: c_int = 2;
+
+type Instantiate = unsafe extern "C" fn(
+    *const c_char,
+    c_int,
+    *const c_char,
+    *const c_char,
+    *const Callbacks,
+    c_int,
+    c_int,
+) -> Component;
+type Setup = unsafe extern "C" fn(Component, c_int, f64, f64, c_int, f64) -> Status;
+type Simple = unsafe extern "C" fn(Component) -> Status;
+type Free = unsafe extern "C" fn(Component);
+type GetReal = unsafe extern "C" fn(Component, *const u32, usize, *mut f64) -> Status;
+type SetReal = unsafe extern "C" fn(Component, *const u32, usize, *const f64) -> Status;
+type SetInteger = unsafe extern "C" fn(Component, *const u32, usize, *const c_int) -> Status;
+type DoStep = unsafe extern "C" fn(Component, f64, f64, c_int) -> Status;
+
+/// The functions of one loaded FMU binary.
+struct Fmu {
+    guid: CString,
+    instantiate: Instantiate,
+    setup: Setup,
+    enter_init: Simple,
+    exit_init: Simple,
+    free: Free,
+    get_real: GetReal,
+    set_real: SetReal,
+    set_integer: SetInteger,
+    do_step: DoStep,
+}
+
+unsafe fn sym<T: Copy>(lib: *mut c_void, name: &CStr) -> T {
+    let p = dlsym(lib, name.as_ptr());
+    assert!(!p.is_null(), "{name:?} not exported");
+    std::mem::transmute_copy(&p)
+}
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// Unzip the linux64 binary and the GUID of `fmu`, dlopen it. `None` if the
+/// FMU file does not exist.
+fn load(fmu: &Path) -> Option<Fmu> {
+    let file = std::fs::File::open(fmu).ok()?;
+    let mut zip = zip::ZipArchive::new(file).expect("not a zip");
+    let mut xml = String::new();
+    zip.by_name("modelDescription.xml").unwrap().read_to_string(&mut xml).unwrap();
+    let at = xml.find("guid=\"").unwrap() + 6;
+    let guid = &xml[at..at + xml[at..].find('"').unwrap()];
+    let name = (0..zip.len())
+        .map(|i| zip.by_index(i).unwrap().name().unwrap().to_string())
+        .find(|n| n.starts_with("binaries/linux64/") && n.ends_with(".so"))
+        .expect("no linux64 binary");
+    let mut bytes = Vec::new();
+    zip.by_name(&name).unwrap().read_to_end(&mut bytes).unwrap();
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("c_api-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let so = dir.join(Path::new(&name).file_name().unwrap());
+    std::fs::write(&so, bytes).unwrap();
+    let path = CString::new(so.to_str().unwrap()).unwrap();
+    unsafe {
+        let lib = dlopen(path.as_ptr(), RTLD_NOW);
+        assert!(!lib.is_null(), "dlopen: {:?}", CStr::from_ptr(dlerror()));
+        Some(Fmu {
+            guid: CString::new(guid).unwrap(),
+            instantiate: sym(lib, c"fmi2Instantiate"),
+            setup: sym(lib, c"fmi2SetupExperiment"),
+            enter_init: sym(lib, c"fmi2EnterInitializationMode"),
+            exit_init: sym(lib, c"fmi2ExitInitializationMode"),
+            free: sym(lib, c"fmi2FreeInstance"),
+            get_real: sym(lib, c"fmi2GetReal"),
+            set_real: sym(lib, c"fmi2SetReal"),
+            set_integer: sym(lib, c"fmi2SetInteger"),
+            do_step: sym(lib, c"fmi2DoStep"),
+        })
+    }
+}
+
+fn fmu_path(var: &str, file: &str) -> PathBuf {
+    std::env::var_os(var).map(PathBuf::from).unwrap_or_else(|| workspace().join("dist").join(file))
+}
+
+/// An initialized instance of `fmu`; `ints` are set before initialization.
+unsafe fn instance(fmu: &Fmu, cb: &Callbacks, ints: &[(u32, i32)]) -> Component {
+    let c = (fmu.instantiate)(c"bench".as_ptr(), 1, fmu.guid.as_ptr(), c"file:///tmp".as_ptr(), cb, 0, 0);
+    assert!(!c.is_null(), "fmi2Instantiate failed");
+    assert_eq!((fmu.setup)(c, 0, 0.0, 0.0, 0, 0.0), OK);
+    for &(v, x) in ints {
+        assert_eq!((fmu.set_integer)(c, &v, 1, &x), OK);
+    }
+    assert_eq!((fmu.enter_init)(c), OK);
+    assert_eq!((fmu.exit_init)(c), OK);
+    c
+}
+
+// ---- the cases ----------------------------------------------------------------
+
+fn model(solver: SolverKind) -> TrackedVehicle {
+    let o = Options { solver, ..Options::default() };
+    let mut m = TrackedVehicle::with(Params::default(), o).unwrap();
+    m.set_real(vr::OMEGA_L, 4.0).unwrap();
+    m.set_real(vr::OMEGA_R, 2.0).unwrap();
+    for _ in 0..1000 {
+        m.do_step(H).unwrap();
+    }
+    m
+}
+
+/// Inputs of the control loop: 4/2 rad/s with a small wobble, so no step
+/// sees exactly the inputs of the last one.
+fn inputs(k: u64) -> [f64; 2] {
+    [4.0, 2.0 + 1e-3 * (k % 7) as f64]
+}
+
+struct Rust {
+    m: TrackedVehicle,
+    k: u64,
+}
+
+impl Rust {
+    fn step(&mut self) {
+        self.m.do_step(black_box(H)).unwrap();
+    }
+    fn control_loop(&mut self, out: &mut [f64; 13]) {
+        let [l, r] = inputs(self.k);
+        self.k += 1;
+        self.m.set_real(vr::OMEGA_L, l).unwrap();
+        self.m.set_real(vr::OMEGA_R, r).unwrap();
+        self.m.do_step(H).unwrap();
+        for (o, &v) in out.iter_mut().zip(&OUTS) {
+            *o = self.m.get_real(v);
+        }
+    }
+}
+
+struct C<'a> {
+    fmu: &'a Fmu,
+    c: Component,
+    t: f64,
+    k: u64,
+    vrs_in: [u32; 2],
+    vrs_out: [u32; 13],
+}
+
+impl C<'_> {
+    unsafe fn step(&mut self) {
+        assert_eq!((self.fmu.do_step)(self.c, self.t, black_box(H), 1), OK);
+        self.t += H;
+    }
+    unsafe fn control_loop(&mut self, out: &mut [f64; 13]) {
+        let u = inputs(self.k);
+        self.k += 1;
+        assert_eq!((self.fmu.set_real)(self.c, self.vrs_in.as_ptr(), 2, u.as_ptr()), OK);
+        assert_eq!((self.fmu.do_step)(self.c, self.t, H, 1), OK);
+        self.t += H;
+        assert_eq!((self.fmu.get_real)(self.c, self.vrs_out.as_ptr(), 13, out.as_mut_ptr()), OK);
+    }
+}
+
+fn solvers() -> [(&'static str, SolverKind); 2] {
+    [("bs3", SolverKind::FixedBs3), ("rb23", SolverKind::Default)]
+}
+
+/// A C instance of the TrackedVehicle after 1 s of 4/2 rad/s.
+unsafe fn tv_instance<'a>(fmu: &'a Fmu, cb: &Callbacks, solver: SolverKind) -> C<'a> {
+    let c = instance(fmu, cb, &[(vr::SOLVER, solver as i32)]);
+    let mut i = C { fmu, c, t: 0.0, k: 0, vrs_in: [vr::OMEGA_L, vr::OMEGA_R], vrs_out: OUTS };
+    assert_eq!((fmu.set_real)(c, i.vrs_in.as_ptr(), 2, [4.0, 2.0].as_ptr()), OK);
+    for _ in 0..1000 {
+        i.step();
+    }
+    i
+}
+
+/// The trivial FMU's instance: inputs are the first two Real variables of
+/// its table, outputs the next 13 (the packaged modelDescription says which:
+/// value references 0, 1 and 10..=22).
+unsafe fn trivial_instance<'a>(fmu: &'a Fmu, cb: &Callbacks) -> C<'a> {
+    let c = instance(fmu, cb, &[]);
+    let mut vrs_out = [0u32; 13];
+    for (i, v) in vrs_out.iter_mut().enumerate() {
+        *v = 10 + i as u32;
+    }
+    C { fmu, c, t: 0.0, k: 0, vrs_in: [0, 1], vrs_out }
+}
+
+fn callbacks() -> Callbacks {
+    Callbacks {
+        logger: noop_logger as *const c_void,
+        allocate_memory: std::ptr::null(),
+        free_memory: std::ptr::null(),
+        step_finished: std::ptr::null(),
+        component_environment: std::ptr::null_mut(),
+    }
+}
+
+fn criterion_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("criterion")
+}
+
+/// Median (ns) from criterion's estimates.json.
+fn median_ns(id: &str) -> Option<f64> {
+    let p = criterion_dir().join("c_api").join(id).join("new").join("estimates.json");
+    let s = std::fs::read_to_string(p).ok()?;
+    let rest = &s[s.find("\"median\"")?..];
+    let rest = &rest[rest.find("\"point_estimate\":")? + "\"point_estimate\":".len()..];
+    let end = rest.find([',', '}'])?;
+    rest[..end].trim().parse().ok()
+}
+
+/// Run one case `n` times, for callgrind.
+fn callgrind(case: &str, n: u64, tv: &Fmu, ft: Option<&Fmu>) {
+    let cb = callbacks();
+    let mut out = [0.0; 13];
+    let (kind, solver) = case.rsplit_once('_').unwrap_or((case, "bs3"));
+    let solver = if solver == "rb23" { SolverKind::Default } else { SolverKind::FixedBs3 };
+    unsafe {
+        match kind {
+            "rust_step_1ms" => {
+                let mut r = Rust { m: model(solver), k: 0 };
+                (0..n).for_each(|_| r.step());
+            }
+            "rust_step_1s" => {
+                let m0 = model(solver);
+                (0..n).for_each(|_| {
+                    let mut m = black_box(&m0).clone();
+                    m.do_step(black_box(1.0)).unwrap();
+                    black_box(m.state);
+                });
+            }
+            "rust_loop_1ms" => {
+                let mut r = Rust { m: model(solver), k: 0 };
+                (0..n).for_each(|_| r.control_loop(&mut out));
+            }
+            "c_step_1ms" => {
+                let mut c = tv_instance(tv, &cb, solver);
+                (0..n).for_each(|_| c.step());
+            }
+            "c_loop_1ms" => {
+                let mut c = tv_instance(tv, &cb, solver);
+                (0..n).for_each(|_| c.control_loop(&mut out));
+            }
+            "trivial_loop" | "trivial_loop_1ms" => {
+                let mut c = trivial_instance(ft.expect("no trivial FMU"), &cb);
+                (0..n).for_each(|_| c.control_loop(&mut out));
+            }
+            other => panic!("unknown case {other}"),
+        }
+    }
+    black_box(out);
+}
+
+fn main() {
+    let tv = load(&fmu_path("TV_FMU", "TrackedVehicle.fmu")).expect("dist/TrackedVehicle.fmu missing: make fmu");
+    let ft = load(&fmu_path("TV_FEEDTHROUGH_FMU", "Feedthrough.fmu"));
+    if let Ok(spec) = std::env::var("TV_CALLGRIND") {
+        let (case, n) = spec.split_once(':').expect("TV_CALLGRIND=<case>:<n>");
+        callgrind(case, n.parse().unwrap(), &tv, ft.as_ref());
+        return;
+    }
+    let mut crit = Criterion::default()
+        .sample_size(30)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2))
+        .output_directory(&criterion_dir())
+        .configure_from_args();
+    let cb = callbacks();
+    let mut g = crit.benchmark_group("c_api");
+    let mut out = [0.0; 13];
+    let mut ids = Vec::new();
+    for (name, solver) in solvers() {
+        let mut r = Rust { m: model(solver), k: 0 };
+        let id = format!("rust_step_1ms_{name}");
+        g.bench_function(&id, |b| b.iter(|| r.step()));
+        ids.push(id);
+        let m0 = model(solver);
+        let id = format!("rust_step_1s_{name}");
+        g.bench_function(&id, |b| {
+            b.iter(|| {
+                let mut m = black_box(&m0).clone();
+                m.do_step(black_box(1.0)).unwrap();
+                black_box(m.state)
+            })
+        });
+        ids.push(id);
+        let mut r = Rust { m: model(solver), k: 0 };
+        let id = format!("rust_loop_1ms_{name}");
+        g.bench_function(&id, |b| b.iter(|| r.control_loop(&mut out)));
+        ids.push(id);
+        unsafe {
+            let mut c = tv_instance(&tv, &cb, solver);
+            let id = format!("c_step_1ms_{name}");
+            g.bench_function(&id, |b| b.iter(|| c.step()));
+            ids.push(id);
+            (tv.free)(c.c);
+            let mut c = tv_instance(&tv, &cb, solver);
+            let id = format!("c_loop_1ms_{name}");
+            g.bench_function(&id, |b| b.iter(|| c.control_loop(&mut out)));
+            ids.push(id);
+            (tv.free)(c.c);
+        }
+    }
+    if let Some(ft) = &ft {
+        unsafe {
+            let mut c = trivial_instance(ft, &cb);
+            g.bench_function("trivial_loop_1ms", |b| b.iter(|| c.control_loop(&mut out)));
+            ids.push("trivial_loop_1ms".into());
+            (ft.free)(c.c);
+        }
+    } else {
+        eprintln!("c_api: dist/Feedthrough.fmu not found, trivial-FMU baseline skipped");
+    }
+    g.finish();
+    black_box(out);
+    crit.final_summary();
+    if std::env::args().any(|a| a == "--test" || a == "--list") {
+        return;
+    }
+    let m = |id: &str| median_ns(id).unwrap_or(f64::NAN);
+    println!("\n| case | median |\n| --- | ---: |");
+    for id in &ids {
+        println!("| c_api/{id} | {:.1} ns |", m(id));
+    }
+    let mut probe = model(SolverKind::FixedBs3);
+    probe.do_step(1.0).unwrap();
+    let inner_bs3 = probe.last_stats.steps as f64;
+    let mut probe = model(SolverKind::Default);
+    probe.do_step(1.0).unwrap();
+    let inner_rb23 = (probe.last_stats.steps + probe.last_stats.rejected) as f64;
+    println!(
+        "\nrust_step_1s per internal step: bs3 {:.1} ns ({inner_bs3} steps), rb23 {:.1} ns ({inner_rb23} steps)",
+        m("rust_step_1s_bs3") / inner_bs3,
+        m("rust_step_1s_rb23") / inner_rb23
+    );
+    println!("\n| ratio (medians, this run) | bs3 | rb23 |\n| --- | ---: | ---: |");
+    let row = |what: &str, f: &dyn Fn(&str) -> f64| {
+        println!("| {what} | {:.3} | {:.3} |", f("bs3"), f("rb23"));
+    };
+    row("C API step / Rust step (target <= 1.2)", &|s| m(&format!("c_step_1ms_{s}")) / m(&format!("rust_step_1ms_{s}")));
+    row("C API step / Rust 1-s step per 1 ms", &|s| {
+        m(&format!("c_step_1ms_{s}")) / (m(&format!("rust_step_1s_{s}")) / 1000.0)
+    });
+    row("C loop / Rust loop", &|s| m(&format!("c_loop_1ms_{s}")) / m(&format!("rust_loop_1ms_{s}")));
+    row("C loop / trivial FMU loop (target <= 1.5)", &|s| m(&format!("c_loop_1ms_{s}")) / m("trivial_loop_1ms"));
+    row("C loop - trivial FMU loop - Rust step (ns)", &|s| {
+        m(&format!("c_loop_1ms_{s}")) - m("trivial_loop_1ms") - m(&format!("rust_step_1ms_{s}"))
+    });
+}
