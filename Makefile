@@ -7,7 +7,10 @@ VENV    := .venv
 PY      := $(VENV)/bin/python
 CARGO   ?= cargo
 FMU     := dist/TrackedVehicle.fmu
+# The trivial FMU built from the same FMI layer (tests, the C-API benchmark).
+FEEDTHROUGH := dist/Feedthrough.fmu
 OUT     := out
+RUST_SOURCES := Cargo.toml Cargo.lock $(shell find fmu fmi2 fmi2-description feedthrough modelDescription tools -name '*.rs' -o -name Cargo.toml -o -name '*.html')
 
 .PHONY: all fmu venv manoeuvres report borealtc experiments test sysdeps test-rust test-python sanitize conformance-long bench clean
 
@@ -16,9 +19,11 @@ all: fmu venv manoeuvres report borealtc
 # --- the FMU ---------------------------------------------------------------
 # The packager builds the release cdylib and zips it with the generated
 # modelDescription.xml and documentation.
-fmu: $(FMU)
-$(FMU): Cargo.toml Cargo.lock $(shell find fmu modelDescription tools -name '*.rs' -o -name Cargo.toml -o -name '*.html')
+fmu: $(FMU) $(FEEDTHROUGH)
+$(FMU): $(RUST_SOURCES)
 	$(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --out $(FMU)
+$(FEEDTHROUGH): $(RUST_SOURCES)
+	$(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --model Feedthrough --out $(FEEDTHROUGH)
 
 # --- Python environment ----------------------------------------------------
 venv: $(VENV)/.stamp
@@ -62,7 +67,7 @@ sysdeps:
 	  else echo "error: make test needs: $$need (e.g. sudo apt-get install $$need)" >&2; exit 1; fi; \
 	fi
 
-test-rust: $(FMU)
+test-rust: $(FMU) $(FEEDTHROUGH)
 	TV_FMU=$(abspath $(FMU)) $(CARGO) test --locked --workspace
 
 # valgrind memcheck of the exported C functions (fuzzed sequences, cycles): ~1 min.
@@ -81,10 +86,10 @@ conformance-long: $(FMU) venv
 	TV_FUZZ_CASES=500 TV_CYCLES=2000 tests/sanitize/valgrind.sh
 	tests/sanitize/asan.sh
 
-test-python: $(FMU) venv
+test-python: $(FMU) $(FEEDTHROUGH) venv
 	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q tests harness/tests
 
-bench: $(FMU) venv
+bench: $(FMU) $(FEEDTHROUGH) venv
 	$(CARGO) bench --locked -p tracked_vehicle
 	$(PY) -m tvharness bench --fmu $(FMU) --out docs/benchmarks.md
 

@@ -40,7 +40,7 @@ use std::time::Duration;
 use criterion::Criterion;
 use model_description::vr;
 use tracked_vehicle::model::{Options, Params, SolverKind, TrackedVehicle};
-use tracked_vehicle::slave::Slave;
+use tracked_vehicle::slave::{CoSimulation, Model};
 
 const H: f64 = 1e-3;
 const OUTS: [u32; 13] = [
@@ -216,9 +216,7 @@ impl Rust {
         self.m.set_real(vr::OMEGA_L, l).unwrap();
         self.m.set_real(vr::OMEGA_R, r).unwrap();
         self.m.do_step(H).unwrap();
-        for (o, &v) in out.iter_mut().zip(&OUTS) {
-            *o = self.m.get_real(v);
-        }
+        Model::get_real(&mut self.m, &OUTS, out).unwrap();
     }
 }
 

@@ -15,14 +15,14 @@
 //!   one communication step of exactly h = 1 ms (one internal step for
 //!   solver 0; the count is printed for the default solver), so it includes
 //!   the per-call overhead of `do_step` (validation, constants).
-//! - `manoeuvre_10s`: a whole 10-s run through `Slave::do_step` as the FMU
+//! - `manoeuvre_10s`: a whole 10-s run through `CoSimulation::do_step` as the FMU
 //!   does (model created and initialized inside the timed loop), comm step
 //!   10 ms: the paper's 4/4, 4/2, 2/4 rad/s (V0 = 0.228 m/s), a low-speed
 //!   stop-and-go (0 <-> 1 rad/s every second, from rest), and the default
 //!   solver with the cap h = 10 ms.
 //! - `fmu_state`: save + restore. `model_clone`: `clone_from` into a kept
-//!   copy and back; `model_serde`: `Slave::serialize` into a reused buffer +
-//!   `Slave::deserialize`; `c_get_set`: the exported `fmi2GetFMUstate` (into
+//!   copy and back; `model_serde`: `Model::serialize_state` into a reused buffer +
+//!   `Model::deserialize_state`; `c_get_set`: the exported `fmi2GetFMUstate` (into
 //!   the same, non-NULL state each time: overwritten in place, no allocation)
 //!   and `fmi2SetFMUstate` on an instantiated, initialized instance after 1 s
 //!   of simulation; `c_serialize_deserialize`: `fmi2SerializeFMUstate` into a
@@ -41,10 +41,10 @@ use std::time::Duration;
 
 use criterion::Criterion;
 use model_description::vr;
-use tracked_vehicle::fmi2::exports::*;
 use tracked_vehicle::fmi2::types::*;
+use tracked_vehicle::fmi2_exports::*;
 use tracked_vehicle::model::{Options, Params, SolverKind, TrackedVehicle};
-use tracked_vehicle::slave::Slave;
+use tracked_vehicle::slave::{CoSimulation, Model};
 
 const H: f64 = 1e-3;
 const COMM: f64 = 0.01;
@@ -270,7 +270,7 @@ fn bench_fmu_state(c: &mut Criterion) {
     });
     assert_eq!(m, m_ref);
     let mut buf: Vec<u8> = Vec::with_capacity(512);
-    m.serialize(&mut buf);
+    m.serialize_state(&mut buf);
     let nbytes = buf.len();
     g.bench_function("model_serde", |b| {
         record(
@@ -281,8 +281,8 @@ fn bench_fmu_state(c: &mut Criterion) {
         );
         b.iter(|| {
             buf.clear();
-            black_box(&m).serialize(&mut buf);
-            m.deserialize(black_box(&buf)).unwrap();
+            black_box(&m).serialize_state(&mut buf);
+            m.deserialize_state(black_box(&buf)).unwrap();
         })
     });
     assert_eq!(m.state, m_ref.state);

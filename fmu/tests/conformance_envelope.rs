@@ -1,6 +1,6 @@
 //! Numerical envelope of the model: property tests over random input
 //! sequences in |ω| ≤ 20 rad/s (steps, ramps, reversals, pivot turns, stops,
-//! long standstills), through the model's own API (`Slave`), so the physics
+//! long standstills), through the model's own API (the `Model`/`CoSimulation` traits), so the physics
 //! is tested without the FMI layer in between.
 //!
 //! Bounds, from the physics of MODEL.md:
@@ -28,7 +28,7 @@ use model_description::{vr, Kind, VARIABLES};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use tracked_vehicle::model::TrackedVehicle;
-use tracked_vehicle::slave::{ModelError, Slave};
+use tracked_vehicle::slave::{CoSimulation, Model, ModelError};
 
 /// Largest ratios seen, for the printed summary: |u|/B, E/E_B, |default − fine|.
 static SEEN: std::sync::Mutex<[f64; 5]> = std::sync::Mutex::new([0.0; 5]);
@@ -141,12 +141,14 @@ struct Phys {
 
 impl Phys {
     fn of(m: &TrackedVehicle) -> Phys {
-        Phys { r: m.get_real(vr::R), m: m.get_real(vr::M), i_z: m.get_real(vr::I), b: m.get_real(vr::B) }
+        Phys { r: m.params.r, m: m.params.m, i_z: m.params.i_z, b: m.params.b }
     }
 }
 
-fn outputs(m: &TrackedVehicle) -> [f64; 13] {
-    OUTS.map(|v| m.get_real(v))
+fn outputs(m: &mut TrackedVehicle) -> [f64; 13] {
+    let mut out = [0.0; 13];
+    Model::get_real(m, &OUTS, &mut out).unwrap();
+    out
 }
 
 /// Simulate; returns the outputs after every communication step.
@@ -373,12 +375,12 @@ fn parameters_at_the_edges_simulate_or_are_rejected_by_name() {
                 }
                 Ok(()) => {
                     // 0.5 s, but never more than 20 000 of the solver's largest steps
-                    let h_max = m.get_real(vr::H).min(m.get_real(vr::H_MAX));
+                    let h_max = m.real(vr::H).unwrap().min(m.real(vr::H_MAX).unwrap());
                     let t_end = 0.5f64.min(2e4 * h_max);
                     let steps = 10;
                     let h = t_end / steps as f64;
                     let p = Phys::of(&m);
-                    let v0 = m.get_real(vr::V0);
+                    let v0 = m.real(vr::V0).unwrap();
                     for k in 0..steps {
                         m.set_real(vr::OMEGA_L, 20.0).unwrap();
                         m.set_real(vr::OMEGA_R, -10.0).unwrap();
@@ -386,7 +388,7 @@ fn parameters_at_the_edges_simulate_or_are_rejected_by_name() {
                             failures.push(format!("{} = {x}: accepted, then step {k} failed: {e:?}", var.name));
                             break;
                         }
-                        let y = outputs(&m);
+                        let y = outputs(&mut m);
                         let b = v0.abs().max(p.r * 20.0);
                         if !y.iter().all(|v| v.is_finite()) || y[3].abs() > b * (1.0 + 1e-6) + 1e-9 {
                             failures.push(format!("{} = {x}: accepted, then at t = {} outputs {y:?} (bound {b})", var.name, m.time()));
@@ -416,7 +418,7 @@ fn every_option_combination_simulates() {
                 m.set_boolean(vr::COUPLING, coupling).unwrap();
                 m.exit_initialization().unwrap();
                 let p = Phys::of(&m);
-                let v0 = m.get_real(vr::V0);
+                let v0 = m.real(vr::V0).unwrap();
                 let mut inputs = vec![(0.0, 0.0); 4];
                 inputs.extend(vec![(4.0, 4.0); 20]);
                 inputs.extend(vec![(4.0, 2.0); 20]);
@@ -428,7 +430,7 @@ fn every_option_combination_simulates() {
                         failures.push(format!("law {law}, solver {solver}, coupling {coupling}: step {k} at t = {}: {e:?} (after {:.1} s)", m.time(), t0.elapsed().as_secs_f64()));
                         break;
                     }
-                    let y = outputs(&m);
+                    let y = outputs(&mut m);
                     let b = v0.abs().max(p.r * 4.0);
                     if !y.iter().all(|x| x.is_finite()) || y[3].abs() > b * (1.0 + 1e-6) + 1e-9 {
                         failures.push(format!("law {law}, solver {solver}, coupling {coupling}: step {k}: {y:?}"));

@@ -11,7 +11,7 @@ use fmi::fmi2::instance::{CoSimulation, Common};
 use fmi::traits::FmiImport;
 use model_description::vr;
 use tracked_vehicle::model::TrackedVehicle;
-use tracked_vehicle::slave::Slave;
+use tracked_vehicle::slave::{CoSimulation as _, Model};
 
 const OUTS: [u32; 13] =
     [vr::X, vr::Y, vr::PSI, vr::VX, vr::VY, vr::YAW_RATE, vr::AX, vr::AY, vr::SLIP_L, vr::SLIP_R, vr::F_TL, vr::F_TR, vr::D_S];
@@ -56,7 +56,7 @@ fn fmi_crate_import_matches_the_model_api() {
         let mut got = [0.0; 13];
         Common::get_real(&mut inst, &OUTS, &mut got).unwrap();
         for (i, &v) in OUTS.iter().enumerate() {
-            let want = model.get_real(v);
+            let want = model.real(v).unwrap();
             assert!(got[i].is_finite(), "step {k}: output {v} = {}", got[i]);
             bitwise &= got[i].to_bits() == want.to_bits();
             let rel = (got[i] - want).abs() / want.abs().max(1e-12);

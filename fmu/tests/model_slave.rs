@@ -1,9 +1,10 @@
-//! The model through the `Slave` trait: outputs in every phase, validation,
-//! error paths that leave the state untouched, serialization, reset.
+//! The model through the FMI traits (`Model`, `CoSimulation`): outputs in
+//! every phase, validation, error paths that leave the state untouched,
+//! serialization, reset, the caches of the fast path.
 
-use model_description::{vr, BaseType, Kind, VARIABLES};
+use model_description::{vr, BaseType, Kind, Value, VARIABLES};
 use tracked_vehicle::model::*;
-use tracked_vehicle::slave::{ModelError, Slave};
+use tracked_vehicle::slave::{CoSimulation, Model, ModelError};
 
 const SIGNALS: [u32; 7] = [
     vr::AX,
@@ -19,12 +20,12 @@ fn signal_values(s: &Signals) -> [f64; 7] {
     [s.ax, s.ay, s.slip_l, s.slip_r, s.f_tl, s.f_tr, s.d_s]
 }
 
-fn outputs_match_rhs(m: &TrackedVehicle) {
-    let state: State = [vr::X, vr::Y, vr::PSI, vr::VX, vr::VY, vr::YAW_RATE].map(|v| m.get_real(v));
-    let omega = [m.get_real(vr::OMEGA_L), m.get_real(vr::OMEGA_R)];
+fn outputs_match_rhs(m: &mut TrackedVehicle) {
+    let state: State = [vr::X, vr::Y, vr::PSI, vr::VX, vr::VY, vr::YAW_RATE].map(|v| m.real(v).unwrap());
+    let omega = [m.real(vr::OMEGA_L).unwrap(), m.real(vr::OMEGA_R).unwrap()];
     let (_, sig) = rhs::derivatives(&m.params, &m.options, &state, omega);
     for (v, expect) in SIGNALS.iter().zip(signal_values(&sig)) {
-        assert_eq!(m.get_real(*v), expect, "vr {v}");
+        assert_eq!(m.real(*v).unwrap(), expect, "vr {v}");
     }
 }
 
@@ -39,26 +40,26 @@ fn outputs_before_initialization_follow_parameters_and_inputs() {
     m.set_real(vr::OMEGA_R, 2.0).unwrap();
     assert_eq!(
         [
-            m.get_real(vr::X),
-            m.get_real(vr::Y),
-            m.get_real(vr::PSI),
-            m.get_real(vr::VX)
+            m.real(vr::X).unwrap(),
+            m.real(vr::Y).unwrap(),
+            m.real(vr::PSI).unwrap(),
+            m.real(vr::VX).unwrap()
         ],
         [1.5, -2.0, 0.25, 0.1]
     );
     // r*omega = 0.1 = u on the left track: zero slip; the right track brakes.
-    assert_eq!(m.get_real(vr::SLIP_L), 0.0);
-    assert!((m.get_real(vr::SLIP_R) + 0.5).abs() < 1e-15);
-    assert!(m.get_real(vr::F_TR) < 0.0 && m.get_real(vr::AX) < 0.0);
-    outputs_match_rhs(&m);
+    assert_eq!(m.real(vr::SLIP_L).unwrap(), 0.0);
+    assert!((m.real(vr::SLIP_R).unwrap() + 0.5).abs() < 1e-15);
+    assert!(m.real(vr::F_TR).unwrap() < 0.0 && m.real(vr::AX).unwrap() < 0.0);
+    outputs_match_rhs(&mut m);
     // A parameter change is visible at once.
     m.set_real(vr::V0, 0.0).unwrap();
-    assert_eq!(m.get_real(vr::VX), 0.0);
-    assert!(m.get_real(vr::SLIP_L) > 0.0);
-    outputs_match_rhs(&m);
+    assert_eq!(m.real(vr::VX).unwrap(), 0.0);
+    assert!(m.real(vr::SLIP_L).unwrap() > 0.0);
+    outputs_match_rhs(&mut m);
     m.exit_initialization().unwrap();
-    assert_eq!(m.get_real(vr::X), 1.5);
-    outputs_match_rhs(&m);
+    assert_eq!(m.real(vr::X).unwrap(), 1.5);
+    outputs_match_rhs(&mut m);
 }
 
 #[test]
@@ -71,16 +72,16 @@ fn outputs_after_steps_match_state_and_current_inputs() {
         m.set_real(vr::OMEGA_R, 2.0).unwrap();
         for _ in 0..50 {
             m.do_step(0.01).unwrap();
-            outputs_match_rhs(&m);
+            outputs_match_rhs(&mut m);
         }
         assert!((m.time() - 0.5).abs() < 1e-12);
-        let before = m.get_real(vr::F_TL);
+        let before = m.real(vr::F_TL).unwrap();
         m.set_real(vr::OMEGA_L, 0.0).unwrap();
         assert!(
-            m.get_real(vr::F_TL) < 0.0 && before > 0.0,
+            m.real(vr::F_TL).unwrap() < 0.0 && before > 0.0,
             "signals follow the new input at once"
         );
-        outputs_match_rhs(&m);
+        outputs_match_rhs(&mut m);
     }
 }
 
@@ -102,15 +103,15 @@ fn exit_initialization_names_unusable_parameters() {
         ("atol", vr::ATOL),
         ("mu_y", vr::MU_Y),
     ];
+    // The values are written behind the setters' back (the setters refuse
+    // them, see parameters_outside_their_declared_range_are_refused_when_set),
+    // so exit_initialization still has to catch them.
     for (name, v) in positive {
         for bad in [0.0, -1.0] {
             let mut m = TrackedVehicle::new();
-            m.set_real(v, bad).unwrap();
+            assert_eq!(m.set_unchecked(BaseType::Real, v, Value::Real(bad)), Ok(true));
             match m.exit_initialization() {
-                Err(ModelError::Error(msg)) => assert!(
-                    msg.contains(&format!("parameter {name} =")),
-                    "{name}: {msg}"
-                ),
+                Err(ModelError::Error(msg)) => assert!(msg.contains(&format!("parameter {name} =")), "{name}: {msg}"),
                 other => panic!("{name} = {bad}: {other:?}"),
             }
             assert!(!m.initialized);
@@ -123,7 +124,7 @@ fn exit_initialization_names_unusable_parameters() {
         ("mu_x", vr::MU_X, -0.1),
     ] {
         let mut m = TrackedVehicle::new();
-        m.set_real(v, bad).unwrap();
+        assert_eq!(m.set_unchecked(BaseType::Real, v, Value::Real(bad)), Ok(true));
         match m.exit_initialization() {
             Err(ModelError::Error(msg)) => {
                 assert!(msg.contains(&format!("parameter {name} =")), "{msg}")
@@ -131,14 +132,24 @@ fn exit_initialization_names_unusable_parameters() {
             other => panic!("{name} = {bad}: {other:?}"),
         }
     }
+    // Inside its declared range but still unusable: mu_y = 0 (min 0) gives no
+    // lateral resistance at all; refused at initialization, not when set.
+    let mut m = TrackedVehicle::new();
+    m.set_real(vr::MU_Y, 0.0).unwrap();
+    assert!(matches!(m.exit_initialization(), Err(ModelError::Error(msg)) if msg.contains("parameter mu_y =")));
+    // Out of range written directly: refused with the declared range.
+    let mut m = TrackedVehicle::new();
+    m.params.r = 20.0;
+    assert!(matches!(m.exit_initialization(),
+        Err(ModelError::Error(msg)) if msg.contains("parameter r = 20.0 is outside its declared range [0.0001, 10.0]")));
     // Non-finite values are refused when set.
     let mut m = TrackedVehicle::new();
     assert!(m.set_real(vr::M, f64::NAN).is_err());
     assert!(m.set_real(vr::OMEGA_L, f64::INFINITY).is_err());
-    assert_eq!(m.get_real(vr::M), 1.7);
+    assert_eq!(m.real(vr::M).unwrap(), 1.7);
     // The experiment tolerance overrides rtol, and is validated like it.
     m.setup_experiment(0.0, None, Some(1e-8));
-    assert_eq!(m.get_real(vr::RTOL), 1e-8);
+    assert_eq!(m.real(vr::RTOL).unwrap(), 1e-8);
     m.setup_experiment(0.0, None, Some(0.0));
     assert!(matches!(m.exit_initialization(), Err(ModelError::Error(msg)) if msg.contains("rtol")));
     // Start values from the table pass.
@@ -146,20 +157,54 @@ fn exit_initialization_names_unusable_parameters() {
     m.exit_initialization().unwrap();
 }
 
+/// Issue 8: `k` below its declared minimum was accepted (and ran 0.5 s per
+/// 10-ms step); every parameter outside its declared min/max is now refused
+/// when set, with a message naming the variable and its range.
 #[test]
-fn start_values_are_the_table() {
-    let m = TrackedVehicle::new();
+fn parameters_outside_their_declared_range_are_refused_when_set() {
     for v in VARIABLES {
-        if let Kind::Real { start: Some(s), .. } = v.kind {
-            assert_eq!(m.get_real(v.value_reference), s, "{}", v.name);
-        }
-        if v.kind.base_type() == BaseType::Integer {
-            let _ = m.get_integer(v.value_reference);
+        let (min, max) = match v.kind {
+            Kind::Real { min, max, .. } if v.causality == model_description::Causality::Parameter => (min, max),
+            _ => continue,
+        };
+        for (bound, outside) in [(min, min.map(|m| m - m.abs().max(1e-3) * 0.5)), (max, max.map(|m| m + m.abs().max(1e-3) * 0.5))] {
+            let (Some(bound), Some(x)) = (bound, outside) else { continue };
+            let mut m = TrackedVehicle::new();
+            let before = m.clone();
+            let err = m.set_real(v.value_reference, x).unwrap_err();
+            let msg = err.message();
+            assert!(msg.starts_with(&format!("{} = ", v.name)) && msg.contains("outside its declared range"), "{msg}");
+            assert!(msg.contains(&format!("{bound:?}")), "{msg} names the bound {bound:?}");
+            assert_eq!(m, before, "{}: a refused value changes nothing", v.name);
+            m.set_real(v.value_reference, bound).unwrap();
         }
     }
-    assert_eq!(m.get_integer(vr::SOLVER), 1);
-    assert_eq!(m.get_integer(vr::TRACTION_LAW), 0);
-    assert!(m.get_boolean(vr::COUPLING));
+    let mut m = TrackedVehicle::new();
+    let e = m.set_real(vr::K, 1e-7).unwrap_err();
+    assert_eq!(e.message(), "k = 1e-7 is outside its declared range [1e-6, 10.0]");
+    for (v, bad) in [(vr::TRACTION_LAW, 2), (vr::SOLVER, -1)] {
+        let e = m.set_integer(v, bad).unwrap_err();
+        assert!(e.message().contains("outside its declared range [0, 1]"), "{e:?}");
+    }
+    // Outputs cannot be set; unknown references are named.
+    assert!(m.set_real(vr::X, 1.0).unwrap_err().message().contains("is an output"));
+    assert!(m.set_real(9999, 1.0).unwrap_err().message().contains("9999"));
+}
+
+#[test]
+fn start_values_are_the_table() {
+    let mut m = TrackedVehicle::new();
+    for v in VARIABLES {
+        if let Kind::Real { start: Some(s), .. } = v.kind {
+            assert_eq!(m.real(v.value_reference).unwrap(), s, "{}", v.name);
+        }
+        if v.kind.base_type() == BaseType::Integer {
+            let _ = m.get_integer(v.value_reference).unwrap();
+        }
+    }
+    assert_eq!(m.get_integer(vr::SOLVER).unwrap(), 1);
+    assert_eq!(m.get_integer(vr::TRACTION_LAW).unwrap(), 0);
+    assert!(m.get_boolean(vr::COUPLING).unwrap());
 }
 
 fn stepped() -> TrackedVehicle {
@@ -194,7 +239,8 @@ fn bad_steps_and_inputs_leave_the_state_unchanged() {
         m.omega[1] = before.omega[1];
         assert_eq!(m, before);
     }
-    // A solver failure (non-finite values produced) is reported, state kept.
+    // A solver failure (non-finite values produced) is reported as a
+    // discard (issue 8: a smaller step may succeed), state kept.
     for solver in [SolverKind::Default, SolverKind::FixedBs3] {
         let mut m = stepped();
         m.options.solver = solver;
@@ -202,18 +248,21 @@ fn bad_steps_and_inputs_leave_the_state_unchanged() {
         m.state[5] = 1e308;
         let before = m.clone();
         assert!(
-            matches!(m.do_step(0.01), Err(ModelError::Error(_))),
+            matches!(m.do_step(0.01), Err(ModelError::Discard(_))),
             "{solver:?}"
         );
         assert_eq!(m, before);
     }
-    // Absurdly many fixed steps are refused rather than run for hours.
+    // Absurdly many fixed steps are refused rather than run for hours: a
+    // discard too, and a shorter step then runs.
     let mut m = stepped();
     m.options.solver = SolverKind::FixedBs3;
-    m.options.h = 1e-9;
+    m.options.h = 1e-7;
     let before = m.clone();
-    assert!(m.do_step(1e3).is_err());
+    assert!(matches!(m.do_step(1e3), Err(ModelError::Discard(msg)) if msg.contains("steps")));
     assert_eq!(m, before);
+    m.do_step(1e-4).unwrap();
+    assert_eq!(m.last_stats.steps, 1000);
     // Before initialization stepping is refused.
     let mut m = TrackedVehicle::new();
     assert!(m.do_step(0.01).is_err());
@@ -232,7 +281,7 @@ fn serialize_restores_bit_for_bit() {
             m.do_step(0.0075).unwrap();
         }
         let mut blob = vec![];
-        m.serialize(&mut blob);
+        m.serialize_state(&mut blob);
         let run = |m: &mut TrackedVehicle| {
             let mut trace = vec![];
             for k in 0..200 {
@@ -247,13 +296,13 @@ fn serialize_restores_bit_for_bit() {
         // Restore into a fresh instance with other settings.
         let mut r = TrackedVehicle::new();
         r.set_real(vr::M, 3.0).unwrap();
-        r.deserialize(&blob).unwrap();
-        assert_eq!(r.get_real(vr::M), 1.7);
-        assert_eq!(r.get_real(vr::RTOL), 1e-7);
-        assert_eq!(r.get_integer(vr::SOLVER), solver);
+        r.deserialize_state(&blob).unwrap();
+        assert_eq!(r.real(vr::M).unwrap(), 1.7);
+        assert_eq!(r.real(vr::RTOL).unwrap(), 1e-7);
+        assert_eq!(r.get_integer(vr::SOLVER).unwrap(), solver);
         assert_eq!(run(&mut r), first);
         // And into the same instance.
-        m.deserialize(&blob).unwrap();
+        m.deserialize_state(&blob).unwrap();
         assert_eq!(run(&mut m), first);
     }
 }
@@ -262,7 +311,7 @@ fn serialize_restores_bit_for_bit() {
 fn deserialize_rejects_bad_bytes_and_keeps_the_model() {
     let mut m = stepped();
     let mut blob = vec![];
-    m.serialize(&mut blob);
+    m.serialize_state(&mut blob);
     let before = m.clone();
     let mut cases: Vec<Vec<u8>> = vec![
         vec![],
@@ -286,7 +335,7 @@ fn deserialize_rejects_bad_bytes_and_keeps_the_model() {
     cases.push(nan);
     for bytes in cases {
         assert!(
-            m.deserialize(&bytes).is_err(),
+            m.deserialize_state(&bytes).is_err(),
             "{} bytes accepted",
             bytes.len()
         );

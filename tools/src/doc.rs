@@ -1,9 +1,14 @@
 //! `documentation/index.html` of the FMU, generated from the variable table
 //! (no hand-edited copy to drift out of date).
 
-use model_description::xml::{effective_initial, guid, STEP_SIZE, STOP_TIME};
-use model_description::{by_name, Causality, Initial, Kind, Variable, MODEL_NAME, VARIABLES};
+use fmi2_description::xml::{effective_initial, ModelDescription};
+use fmi2_description::{Causality, Initial, Kind, ModelInfo, Variable};
+use model_description::{by_name, MODEL_NAME, VARIABLES};
 use std::fmt::Write;
+
+fn guid() -> String {
+    crate::guid()
+}
 
 /// Escapes text for HTML element content and attribute values.
 pub fn escape(s: &str) -> String {
@@ -103,7 +108,61 @@ const STYLE: &str = "body{font-family:sans-serif;max-width:70em;margin:2em auto;
 table{border-collapse:collapse}th,td{border:1px solid #bbb;padding:.2em .5em;text-align:left;vertical-align:top}\
 th{background:#eee}td.n{text-align:right;font-family:monospace}code{background:#f4f4f4}";
 
-/// The whole page.
+/// The table of every variable (name, causality, type, unit, start, min,
+/// max, value reference, description).
+fn variables_table(w: &mut String, variables: &[Variable]) {
+    w.push_str(
+        "<h2>Variables</h2>\n<table>\n<tr><th>name</th><th>causality</th><th>type</th><th>unit</th>\
+         <th>start</th><th>min</th><th>max</th><th>value ref.</th><th>description</th></tr>\n",
+    );
+    for v in variables {
+        let [ty, unit, start, min, max] = columns(v);
+        let start = if effective_initial(v) == Some(Initial::Calculated) {
+            "(calculated)".to_string()
+        } else {
+            start
+        };
+        let _ = writeln!(
+            w,
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td>{}</td></tr>",
+            escape(v.name),
+            causality(v.causality),
+            ty,
+            escape(&unit),
+            escape(&start),
+            escape(&min),
+            escape(&max),
+            v.value_reference,
+            escape(v.description)
+        );
+    }
+    w.push_str("</table>\n");
+}
+
+/// The page of a model without prose of its own: name, description, GUID,
+/// default experiment, the variables.
+pub fn generic_index_html(info: &ModelInfo) -> String {
+    let mut h = String::new();
+    let w = &mut h;
+    let guid = ModelDescription::new(info).guid();
+    let _ = write!(
+        w,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{name} FMU</title>\n\
+         <style>{STYLE}</style>\n</head>\n<body>\n<h1>{name} (FMI 2.0 Co-Simulation)</h1>\n<p>{desc}</p>\n\
+         <p>GUID <code>{guid}</code>. Default experiment 0&ndash;{stop} s, communication step {step} s.</p>\n",
+        name = escape(info.model_name),
+        desc = escape(info.description),
+        guid = escape(&guid),
+        stop = fmt_num(info.default_experiment.stop_time),
+        step = fmt_num(info.default_experiment.step_size),
+    );
+    variables_table(w, info.variables);
+    w.push_str("</body>\n</html>\n");
+    h
+}
+
+/// The TrackedVehicle's page.
 pub fn index_html() -> String {
     let mut h = String::new();
     let w = &mut h;
@@ -129,38 +188,11 @@ pub fn index_html() -> String {
          &omega;<sub>L</sub>/&omega;<sub>R</sub> = 4/4, 4/2 and 2/4 rad/s.</p>\n\
          <p>GUID <code>{guid}</code>. Default experiment 0&ndash;{stop} s, communication step {step} s.</p>\n",
         guid = escape(&guid()),
-        stop = fmt_num(STOP_TIME),
-        step = fmt_num(STEP_SIZE),
+        stop = fmt_num(model_description::INFO.default_experiment.stop_time),
+        step = fmt_num(model_description::INFO.default_experiment.step_size),
     );
 
-    let _ = write!(
-        w,
-        "<h2>Variables</h2>\n<table>\n<tr><th>name</th><th>causality</th><th>type</th><th>unit</th>\
-         <th>start</th><th>min</th><th>max</th><th>value ref.</th><th>description</th></tr>\n"
-    );
-    for v in VARIABLES {
-        let [ty, unit, start, min, max] = columns(v);
-        let start = if effective_initial(v) == Some(Initial::Calculated) {
-            "(calculated)".to_string()
-        } else {
-            start
-        };
-        let _ = writeln!(
-            w,
-            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td class=\"n\">{}</td>\
-             <td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td>{}</td></tr>",
-            escape(v.name),
-            causality(v.causality),
-            ty,
-            escape(&unit),
-            escape(&start),
-            escape(&min),
-            escape(&max),
-            v.value_reference,
-            escape(v.description)
-        );
-    }
-    w.push_str("</table>\n");
+    variables_table(w, VARIABLES);
 
     let _ = write!(
         w,

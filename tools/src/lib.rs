@@ -1,16 +1,80 @@
-//! Packaging of the TrackedVehicle FMU: the release cdylib, the generated
-//! `modelDescription.xml` and `documentation/index.html`, zipped into a
-//! `.fmu`. The binary `package-fmu` is a thin command line over this.
+//! Packaging of this project's FMUs (the TrackedVehicle, and the trivial
+//! Feedthrough built from the same FMI layer): the release cdylib, the
+//! generated `modelDescription.xml` and `documentation/index.html`, zipped
+//! into a `.fmu`. The binary `package-fmu` is a thin command line over this.
 
 pub mod doc;
 
-use model_description::xml::{guid, model_description_xml};
-use model_description::MODEL_IDENTIFIER;
+use fmi2_description::xml::ModelDescription;
+use fmi2_description::ModelInfo;
 use std::fmt;
 use std::fs;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+/// One FMU this packager makes: its description and the crate of its binary.
+#[derive(Debug)]
+pub struct FmuModel {
+    /// The declared model (name, identifier, variables, ...).
+    pub info: &'static ModelInfo,
+    /// The cargo package (= library name) of the cdylib.
+    pub crate_name: &'static str,
+    /// The page `documentation/index.html`.
+    pub documentation: fn() -> String,
+}
+
+/// The TrackedVehicle FMU (crate `tracked_vehicle`).
+pub static TRACKED_VEHICLE: FmuModel = FmuModel {
+    info: &model_description::tracked_vehicle::INFO,
+    crate_name: "tracked_vehicle",
+    documentation: doc::index_html,
+};
+
+/// The trivial Feedthrough FMU (crate `feedthrough`).
+pub static FEEDTHROUGH: FmuModel = FmuModel {
+    info: &model_description::feedthrough::INFO,
+    crate_name: "feedthrough",
+    documentation: feedthrough_documentation,
+};
+
+fn feedthrough_documentation() -> String {
+    doc::generic_index_html(FEEDTHROUGH.info)
+}
+
+/// Every model, for `--model`.
+pub static MODELS: [&FmuModel; 2] = [&TRACKED_VEHICLE, &FEEDTHROUGH];
+
+impl FmuModel {
+    /// The model of a model identifier.
+    pub fn by_name(name: &str) -> Option<&'static FmuModel> {
+        MODELS.iter().copied().find(|m| m.info.model_identifier == name)
+    }
+
+    pub fn description(&self) -> ModelDescription {
+        ModelDescription::new(self.info)
+    }
+
+    /// The GUID (UUID v5 of the XML), also compiled into the binary.
+    pub fn guid(&self) -> String {
+        self.description().guid()
+    }
+
+    /// The complete modelDescription.xml.
+    pub fn xml(&self) -> String {
+        self.description().xml()
+    }
+}
+
+/// The TrackedVehicle's GUID.
+pub fn guid() -> String {
+    TRACKED_VEHICLE.guid()
+}
+
+/// The TrackedVehicle's modelDescription.xml.
+pub fn model_description_xml() -> String {
+    TRACKED_VEHICLE.xml()
+}
 
 /// An FMI 2.0 platform folder under `binaries/`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -42,22 +106,27 @@ impl Platform {
     }
 
     /// File name of the cargo artefact of crate `tracked_vehicle` on this platform.
-    pub fn cargo_artifact(self) -> &'static str {
+    pub fn cargo_artifact(self) -> String {
+        self.artifact_of(TRACKED_VEHICLE.crate_name)
+    }
+
+    /// File name of the cargo artefact of a cdylib crate on this platform.
+    pub fn artifact_of(self, crate_name: &str) -> String {
         match self {
-            Platform::Win64 => "tracked_vehicle.dll",
-            Platform::Darwin64 => "libtracked_vehicle.dylib",
-            Platform::Linux64 => "libtracked_vehicle.so",
+            Platform::Win64 => format!("{crate_name}.dll"),
+            Platform::Darwin64 => format!("lib{crate_name}.dylib"),
+            Platform::Linux64 => format!("lib{crate_name}.so"),
         }
     }
 
-    /// Path of the binary inside the .fmu.
+    /// Path of the TrackedVehicle's binary inside the .fmu.
     pub fn entry(self) -> String {
-        format!(
-            "binaries/{}/{}.{}",
-            self.folder(),
-            MODEL_IDENTIFIER,
-            self.extension()
-        )
+        self.entry_of(TRACKED_VEHICLE.info.model_identifier)
+    }
+
+    /// Path of a model's binary inside its .fmu.
+    pub fn entry_of(self, model_identifier: &str) -> String {
+        format!("binaries/{}/{}.{}", self.folder(), model_identifier, self.extension())
     }
 
     /// The platform this program was compiled for (= the one `cargo build`
@@ -180,16 +249,21 @@ pub struct Entry {
     pub bytes: Vec<u8>,
 }
 
-/// The entries of the .fmu, in archive order: modelDescription.xml, the
-/// binaries (sorted by platform), documentation/index.html. Every binary is
-/// checked for the GUID. Two binaries for one platform are an error.
+/// The TrackedVehicle's entries ([`fmu_entries_of`]).
 pub fn fmu_entries(binaries: &[BinarySpec]) -> Result<Vec<Entry>, Error> {
+    fmu_entries_of(&TRACKED_VEHICLE, binaries)
+}
+
+/// The entries of a model's .fmu, in archive order: modelDescription.xml,
+/// the binaries (sorted by platform), documentation/index.html. Every binary
+/// is checked for the GUID. Two binaries for one platform are an error.
+pub fn fmu_entries_of(model: &FmuModel, binaries: &[BinarySpec]) -> Result<Vec<Entry>, Error> {
     if binaries.is_empty() {
         return Err(Error::Usage(
             "no binary to package (use --binary PLATFORM=PATH or let it build)".into(),
         ));
     }
-    let guid = guid();
+    let guid = model.guid();
     let mut sorted: Vec<&BinarySpec> = binaries.iter().collect();
     sorted.sort_by_key(|b| b.platform);
     for pair in sorted.windows(2) {
@@ -204,17 +278,17 @@ pub fn fmu_entries(binaries: &[BinarySpec]) -> Result<Vec<Entry>, Error> {
     }
     let mut entries = vec![Entry {
         name: "modelDescription.xml".into(),
-        bytes: model_description_xml().into_bytes(),
+        bytes: model.xml().into_bytes(),
     }];
     for b in sorted {
         entries.push(Entry {
-            name: b.platform.entry(),
+            name: b.platform.entry_of(model.info.model_identifier),
             bytes: read_checked_binary(&b.path, &guid)?,
         });
     }
     entries.push(Entry {
         name: "documentation/index.html".into(),
-        bytes: doc::index_html().into_bytes(),
+        bytes: (model.documentation)().into_bytes(),
     });
     Ok(entries)
 }
@@ -269,9 +343,14 @@ pub fn write_zip_atomic(out: &Path, entries: &[Entry]) -> Result<(), Error> {
     result
 }
 
-/// Checks and writes the .fmu; returns its entries (name, size).
+/// Checks and writes the TrackedVehicle's .fmu; returns its entries (name, size).
 pub fn package(out: &Path, binaries: &[BinarySpec]) -> Result<Vec<(String, usize)>, Error> {
-    let entries = fmu_entries(binaries)?;
+    package_model(&TRACKED_VEHICLE, out, binaries)
+}
+
+/// Checks and writes a model's .fmu; returns its entries (name, size).
+pub fn package_model(model: &FmuModel, out: &Path, binaries: &[BinarySpec]) -> Result<Vec<(String, usize)>, Error> {
+    let entries = fmu_entries_of(model, binaries)?;
     write_zip_atomic(out, &entries)?;
     Ok(entries
         .into_iter()
@@ -399,16 +478,21 @@ pub fn target_dir(root: &Path) -> PathBuf {
     }
 }
 
-/// Runs `$CARGO build --release --locked -p tracked_vehicle` in the
-/// workspace root and returns the host binary spec.
+/// [`build_release_of`] the TrackedVehicle.
 pub fn build_release() -> Result<BinarySpec, Error> {
+    build_release_of(&TRACKED_VEHICLE)
+}
+
+/// Runs `$CARGO build --release --locked -p <crate>` in the workspace root
+/// and returns the host binary spec.
+pub fn build_release_of(model: &FmuModel) -> Result<BinarySpec, Error> {
     let platform = Platform::host().ok_or_else(|| {
         Error::Build("this host has no FMI 2.0 platform folder (win64, darwin64, linux64)".into())
     })?;
     let root = workspace_root();
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(&cargo);
-    cmd.args(["build", "--release", "--locked", "-p", "tracked_vehicle"])
+    cmd.args(["build", "--release", "--locked", "-p", model.crate_name])
         .current_dir(&root);
     eprintln!("package-fmu: running {:?} in {}", cmd, root.display());
     let status = cmd
@@ -419,7 +503,7 @@ pub fn build_release() -> Result<BinarySpec, Error> {
     }
     let path = target_dir(&root)
         .join("release")
-        .join(platform.cargo_artifact());
+        .join(platform.artifact_of(model.crate_name));
     if !path.is_file() {
         return Err(Error::Build(format!(
             "cargo build succeeded but {} is missing",

@@ -1,23 +1,27 @@
-//! `package-fmu`: builds the release cdylib and writes dist/TrackedVehicle.fmu.
+//! `package-fmu`: builds the release cdylib and writes dist/<Model>.fmu.
 
 use clap::Parser;
-use fmu_tools::{build_release, package, BinarySpec};
+use fmu_tools::{build_release_of, package_model, BinarySpec, FmuModel, MODELS};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Build the TrackedVehicle FMU (FMI 2.0 Co-Simulation) and zip it.
+/// Build an FMU of this project (FMI 2.0 Co-Simulation) and zip it.
 ///
-/// Builds `cargo build --release --locked -p tracked_vehicle` for this host
-/// (unless --no-build), then writes modelDescription.xml, the binaries and
+/// Builds `cargo build --release --locked -p <crate>` for this host (unless
+/// --no-build), then writes modelDescription.xml, the binaries and
 /// documentation/index.html into the .fmu. Every binary must carry the GUID
 /// of the generated modelDescription.xml; on linux64 the built library must
 /// export exactly the FMI 2.0 Co-Simulation functions (checked with nm).
 #[derive(Parser, Debug)]
 #[command(name = "package-fmu", version)]
 struct Args {
-    /// Output .fmu (written atomically).
-    #[arg(long, default_value = "dist/TrackedVehicle.fmu")]
-    out: PathBuf,
+    /// The model: TrackedVehicle (crate tracked_vehicle) or Feedthrough
+    /// (crate feedthrough, the trivial FMU built from the same FMI layer).
+    #[arg(long, default_value = "TrackedVehicle")]
+    model: String,
+    /// Output .fmu (written atomically); default dist/<model>.fmu.
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Add a binary built elsewhere: PLATFORM=PATH with PLATFORM one of
     /// win64, darwin64, linux64. Repeatable; one binary per platform (without
     /// --no-build the host platform is the freshly built one).
@@ -30,9 +34,18 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    let Some(model) = FmuModel::by_name(&args.model) else {
+        let known: Vec<&str> = MODELS.iter().map(|m| m.info.model_identifier).collect();
+        eprintln!("package-fmu: error: unknown model {:?} (known: {})", args.model, known.join(", "));
+        return ExitCode::FAILURE;
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("dist/{}.fmu", model.info.model_identifier)));
     let mut binaries = Vec::new();
     if !args.no_build {
-        match build_release() {
+        match build_release_of(model) {
             Ok(b) => binaries.push(b),
             Err(e) => {
                 eprintln!("package-fmu: error: {e}");
@@ -41,13 +54,9 @@ fn main() -> ExitCode {
         }
     }
     binaries.extend(args.binaries);
-    match package(&args.out, &binaries) {
+    match package_model(model, &out, &binaries) {
         Ok(entries) => {
-            println!(
-                "package-fmu: wrote {} (GUID {})",
-                args.out.display(),
-                model_description::xml::guid()
-            );
+            println!("package-fmu: wrote {} (GUID {})", out.display(), model.guid());
             for (name, size) in entries {
                 println!("  {size:>10}  {name}");
             }

@@ -1,43 +1,76 @@
-//! The tracked-vehicle model (MODEL.md): parameters, right-hand side, solvers,
-//! and the mapping of FMI variables onto them. No FFI, no `unsafe`.
+//! The tracked-vehicle model (docs/model.md): parameters, right-hand side,
+//! solvers, and the model's side of the FMI traits. No FFI, no `unsafe`.
 //!
-//! - [`params`]: parameters and options (Table 1 start values);
-//! - [`rhs`]: the right-hand side, eqs 1–16 as MODEL.md reads them;
+//! - [`params`]: parameters, options, inputs and outputs, generated from the
+//!   declaration in the crate `model_description` (Table 1 start values);
+//! - [`rhs`]: the right-hand side, eqs 1–16 as docs/model.md reads them;
 //! - [`solver`]: the paper's fixed-step ode3 and the default adaptive
 //!   L-stable Rosenbrock 2(3) (see its module doc for the choice and accuracy);
-//! - here: [`TrackedVehicle`], its [`Slave`] impl, validation, serialization.
+//! - here: [`TrackedVehicle`], its [`Model`]/[`CoSimulation`] impls,
+//!   validation, the caches of the fast path, the FMU-state form.
+//!
+//! # Fast path
+//!
+//! Parameters are validated and the derived constants ([`rhs::Consts`])
+//! computed once per parameter set, not per step: the result is cached with
+//! the parameters and options it was computed from, and reused while they are
+//! bitwise the same (a key compare of a few nanoseconds, which also catches
+//! writes to the public fields). The output signals are computed once per
+//! (inputs, state, constants) the same way, when first read: a step and a
+//! read of 13 outputs cost one right-hand-side evaluation for the outputs,
+//! not 7. Nothing allocates on the success paths of get, set and do_step.
 
 pub mod params;
 pub mod rhs;
 pub mod solver;
 
-pub use params::{Options, Params, SolverKind, TractionLaw};
+pub use params::{Inputs, Options, Params, Pose, Signals, SolverKind, TractionLaw};
 pub use solver::{SolverMemory, Stats};
 
-use crate::slave::{ModelError, ModelResult, Slave};
-use model_description::vr;
+use fmi2::{CoSimulation, Model, ModelError, ModelResult};
+use model_description::{self as md, check_set, BaseType, ModelInfo, Value, Variable, Vars, VarsMut};
+use serde::{Deserialize, Serialize};
 
 /// Continuous state `[X, Y, psi, u, v, r]`.
 pub type State = [f64; 6];
 
-/// Everything the model reports besides the state.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Signals {
-    pub ax: f64,
-    pub ay: f64,
-    pub slip_l: f64,
-    pub slip_r: f64,
-    pub f_tl: f64,
-    pub f_tr: f64,
-    pub d_s: f64,
+/// A communication step this small is taken as one ode3 step of exactly its
+/// size with the default solver too (as solver 0 takes a step shorter than
+/// its h): below ~1e-17 s the adaptive solver's step-size floor would call it
+/// an underflow, and one explicit step of 1e-15 s is exact to rounding for
+/// this model (its fastest time constants are far above 1e-9 s).
+pub const TINY_STEP: f64 = 1e-15;
+
+/// Validated derived constants of one parameter/option set (cache).
+#[derive(Debug, Clone)]
+struct Derived {
+    params: Params,
+    options: Options,
+    /// Incremented at every recomputation: the key of the signal cache.
+    generation: u64,
+    result: Result<rhs::Consts, ModelError>,
+}
+
+/// Output signals at (inputs, state, constants) (cache).
+#[derive(Debug, Clone, Copy)]
+struct SignalCache {
+    generation: u64,
+    inputs: Inputs,
+    state: State,
+    signals: Signals,
 }
 
 /// One FMU instance's model.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// The fields are public for reading and for tests; the caches behind the
+/// FMI getters and `do_step` are keyed by the values, so writing a field
+/// directly is safe too (it is then validated at the next step or read).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(into = "Saved", try_from = "Saved")]
 pub struct TrackedVehicle {
     pub params: Params,
     pub options: Options,
-    /// Sprocket speeds (ω_L, ω_R) (rad/s).
+    /// Sprocket speeds (ω_L, ω_R) (rad/s): the inputs `omega_L`, `omega_R`.
     pub omega: [f64; 2],
     pub state: State,
     pub time: f64,
@@ -48,20 +81,90 @@ pub struct TrackedVehicle {
     pub solver_memory: SolverMemory,
     /// Counters of the last do_step (diagnostics; not part of the FMU state).
     pub last_stats: Stats,
+    derived: Option<Derived>,
+    signal_cache: Option<SignalCache>,
+    generation: u64,
 }
 
-/// Serialization format tag and size (see [`Slave::serialize`] below).
-const SER_MAGIC: &[u8; 8] = b"TVMODEL2";
-const SER_F64S: usize = 16 + 6 + 2 + 6 + 1 + 1;
-const SER_LEN: usize = 8 + 4 + 4 + SER_F64S * 8;
+impl PartialEq for TrackedVehicle {
+    /// Equality of the model, not of its caches.
+    fn eq(&self, o: &Self) -> bool {
+        self.params == o.params
+            && self.options == o.options
+            && self.omega == o.omega
+            && self.state == o.state
+            && self.time == o.time
+            && self.initialized == o.initialized
+            && self.solver_memory == o.solver_memory
+            && self.last_stats == o.last_stats
+    }
+}
+
+/// The FMU-state form of the model (what `Model::serialize_state` and
+/// fmi2SerializeFMUstate store): everything but the caches and statistics.
+#[derive(Serialize, Deserialize)]
+struct Saved {
+    params: Params,
+    options: Options,
+    inputs: Inputs,
+    state: State,
+    time: f64,
+    initialized: bool,
+    h_last: f64,
+}
+
+impl From<TrackedVehicle> for Saved {
+    fn from(m: TrackedVehicle) -> Self {
+        Saved {
+            params: m.params,
+            options: m.options,
+            inputs: m.inputs(),
+            state: m.state,
+            time: m.time,
+            initialized: m.initialized,
+            h_last: m.solver_memory.h_last,
+        }
+    }
+}
+
+impl TryFrom<Saved> for TrackedVehicle {
+    type Error = String;
+
+    /// A restored model is checked like a set one: every value against its
+    /// declaration, the state finite, and an initialized model's parameters
+    /// as exit_initialization checks them.
+    fn try_from(s: Saved) -> Result<Self, String> {
+        s.params.check()?;
+        s.options.check()?;
+        s.inputs.check()?;
+        if let Some(i) = s.state.iter().position(|x| !x.is_finite()) {
+            return Err(format!("state component {i} = {} is not finite", s.state[i]));
+        }
+        if !s.time.is_finite() {
+            return Err(format!("time = {} is not finite", s.time));
+        }
+        if !(s.h_last.is_finite() && s.h_last >= 0.0) {
+            return Err(format!("the solver's last step {} is not finite and >= 0", s.h_last));
+        }
+        if s.initialized {
+            TrackedVehicle::validate(&s.params, &s.options).map_err(|e| e.message().to_string())?;
+        }
+        let mut m = TrackedVehicle::new_at(s.params);
+        m.options = s.options;
+        m.omega = [s.inputs.omega_l, s.inputs.omega_r];
+        m.state = s.state;
+        m.time = s.time;
+        m.initialized = s.initialized;
+        m.solver_memory = SolverMemory { h_last: s.h_last };
+        Ok(m)
+    }
+}
 
 fn positive(name: &str, value: f64) -> ModelResult<()> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(ModelError::Error(format!(
-            "parameter {name} = {value} must be a finite number > 0"
-        )))
+        Err(ModelError::Error(format!("parameter {name} = {value} must be a finite number > 0")))
     }
 }
 
@@ -69,13 +172,57 @@ fn non_negative(name: &str, value: f64) -> ModelResult<()> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(ModelError::Error(format!(
-            "parameter {name} = {value} must be a finite number >= 0"
-        )))
+        Err(ModelError::Error(format!("parameter {name} = {value} must be a finite number >= 0")))
     }
 }
 
+fn finite(name: &str, value: f64) -> ModelResult<()> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(ModelError::Error(format!("{name} = {value} is not a finite number")))
+    }
+}
+
+fn pose_of(s: &State) -> Pose {
+    Pose { x: s[0], y: s[1], psi: s[2], vx: s[3], vy: s[4], yaw_rate: s[5] }
+}
+
+fn same_bits(a: &State, b: &State) -> bool {
+    a.iter().zip(b).fold(0u64, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits())) == 0
+}
+
+const NAN_SIGNALS: Signals = Signals {
+    ax: f64::NAN,
+    ay: f64::NAN,
+    slip_l: f64::NAN,
+    slip_r: f64::NAN,
+    f_tl: f64::NAN,
+    f_tr: f64::NAN,
+    d_s: f64::NAN,
+};
+
 impl TrackedVehicle {
+    /// Start values, with the given parameters.
+    fn new_at(params: Params) -> Self {
+        TrackedVehicle {
+            params,
+            options: Options::default(),
+            omega: {
+                let i = Inputs::default();
+                [i.omega_l, i.omega_r]
+            },
+            state: Self::initial_state(&params),
+            time: 0.0,
+            initialized: false,
+            solver_memory: SolverMemory::default(),
+            last_stats: Stats::default(),
+            derived: None,
+            signal_cache: None,
+            generation: 0,
+        }
+    }
+
     /// Initial state from the parameters.
     pub fn initial_state(p: &Params) -> State {
         [p.x0, p.y0, p.psi0, p.v0, 0.0, 0.0]
@@ -91,19 +238,20 @@ impl TrackedVehicle {
         }
     }
 
-    /// Signals (ax, ay, slips, forces, d_s) at the current state and inputs.
-    pub fn signals(&self) -> Signals {
-        rhs::derivatives(
-            &self.params,
-            &self.options,
-            &self.current_state(),
-            self.omega,
-        )
-        .1
+    /// The inputs as their declared struct.
+    pub fn inputs(&self) -> Inputs {
+        Inputs { omega_l: self.omega[0], omega_r: self.omega[1] }
     }
 
-    /// Check parameters and options; the error names the offending one.
-    pub fn validate(p: &Params, o: &Options) -> ModelResult<()> {
+    /// Signals (ax, ay, slips, forces, d_s) at the current state and inputs,
+    /// computed afresh (the FMI getters use a cache).
+    pub fn signals(&self) -> Signals {
+        rhs::derivatives(&self.params, &self.options, &self.current_state(), self.omega).1
+    }
+
+    /// Check parameters and options and compute the derived constants; the
+    /// error names the offending parameter.
+    pub fn validated_consts(p: &Params, o: &Options) -> ModelResult<rhs::Consts> {
         positive("r", p.r)?;
         positive("A", p.a)?;
         non_negative("c", p.c)?;
@@ -136,26 +284,28 @@ impl TrackedVehicle {
         positive("rtol", o.rtol)?;
         positive("atol", o.atol)?;
         if o.rtol >= 1.0 {
-            return Err(ModelError::Error(format!(
-                "parameter rtol = {} must be < 1",
-                o.rtol
-            )));
+            return Err(ModelError::Error(format!("parameter rtol = {} must be < 1", o.rtol)));
         }
+        // The declared ranges (set-time checks cannot see direct writes or
+        // the experiment tolerance).
+        p.check().and_then(|()| o.check()).map_err(|e| ModelError::Error(format!("parameter {e}")))?;
         let c = rhs::Consts::new(p, o);
         for (name, v) in [("F_max (eq 5)", c.f_max), ("f_y (eq 10)", c.f_y)] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ModelError::Error(format!(
-                    "derived {name} = {v} is not a finite positive number"
-                )));
+                return Err(ModelError::Error(format!("derived {name} = {v} is not a finite positive number")));
             }
         }
-        Ok(())
+        Ok(c)
+    }
+
+    /// Check parameters and options; the error names the offending one.
+    pub fn validate(p: &Params, o: &Options) -> ModelResult<()> {
+        Self::validated_consts(p, o).map(|_| ())
     }
 
     /// A model with the given parameters and options, initialized at time 0.
     pub fn with(params: Params, options: Options) -> ModelResult<Self> {
-        let mut m = <Self as Slave>::new();
-        m.params = params;
+        let mut m = Self::new_at(params);
         m.options = options;
         m.exit_initialization()?;
         Ok(m)
@@ -179,166 +329,94 @@ impl TrackedVehicle {
         Ok(())
     }
 
-    fn write_bytes(&self, out: &mut Vec<u8>) {
-        let p = &self.params;
-        let o = &self.options;
-        out.extend_from_slice(SER_MAGIC);
-        out.extend_from_slice(&(SER_LEN as u32).to_le_bytes());
-        out.extend_from_slice(&[
-            o.traction_law as u8,
-            o.coupling as u8,
-            o.solver as u8,
-            self.initialized as u8,
-        ]);
-        let vals: [f64; SER_F64S] = [
-            p.r,
-            p.a,
-            p.c,
-            p.k,
-            p.mu_x,
-            p.mu_y,
-            p.b,
-            p.l,
-            p.i_z,
-            p.m,
-            p.phi,
-            p.g,
-            p.v0,
-            p.x0,
-            p.y0,
-            p.psi0,
-            o.v_eps,
-            o.r_eps,
-            o.h,
-            o.rtol,
-            o.atol,
-            o.h_max,
-            self.omega[0],
-            self.omega[1],
-            self.state[0],
-            self.state[1],
-            self.state[2],
-            self.state[3],
-            self.state[4],
-            self.state[5],
-            self.time,
-            self.solver_memory.h_last,
-        ];
-        for v in vals {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
+    /// One Real by value reference (the Rust form of fmi2GetReal).
+    pub fn real(&mut self, vr: u32) -> ModelResult<f64> {
+        let mut v = [0.0];
+        Model::get_real(self, &[vr], &mut v)?;
+        Ok(v[0])
     }
 
-    fn read_bytes(bytes: &[u8]) -> ModelResult<Self> {
-        let bad = |why: String| ModelError::Error(format!("cannot restore the model state: {why}"));
-        if bytes.len() != SER_LEN {
-            return Err(bad(format!("{} bytes, expected {SER_LEN}", bytes.len())));
+    /// Set a declared variable by value reference without the
+    /// declaration's checks (validation happens at the next step or read).
+    pub fn set_unchecked(&mut self, base: BaseType, vr: u32, x: Value) -> Result<bool, String> {
+        let (mut pose, mut signals, mut inputs) = (Pose::default(), Signals::default(), self.inputs());
+        let found = VarsMut {
+            inputs: &mut inputs,
+            pose: &mut pose,
+            signals: &mut signals,
+            params: &mut self.params,
+            options: &mut self.options,
         }
-        if &bytes[..8] != SER_MAGIC {
-            return Err(bad("wrong format tag".into()));
-        }
-        let len = u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize;
-        if len != SER_LEN {
-            return Err(bad(format!("recorded length {len}, expected {SER_LEN}")));
-        }
-        let flags = &bytes[12..16];
-        let traction_law = match flags[0] {
-            0 => TractionLaw::JanosiHanamoto,
-            1 => TractionLaw::AsPrinted,
-            v => return Err(bad(format!("traction_law {v}"))),
-        };
-        let bool_of = |v: u8, what: &str| match v {
-            0 => Ok(false),
-            1 => Ok(true),
-            _ => Err(bad(format!("{what} flag {v}"))),
-        };
-        let coupling = bool_of(flags[1], "coupling")?;
-        let solver = match flags[2] {
-            0 => SolverKind::FixedBs3,
-            1 => SolverKind::Default,
-            v => return Err(bad(format!("solver {v}"))),
-        };
-        let initialized = bool_of(flags[3], "initialized")?;
-        let mut v = [0.0; SER_F64S];
-        for (i, chunk) in bytes[16..].chunks_exact(8).enumerate() {
-            v[i] = f64::from_le_bytes(chunk.try_into().unwrap());
-        }
-        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(bad(format!("value {i} is not finite")));
-        }
-        let params = Params {
-            r: v[0],
-            a: v[1],
-            c: v[2],
-            k: v[3],
-            mu_x: v[4],
-            mu_y: v[5],
-            b: v[6],
-            l: v[7],
-            i_z: v[8],
-            m: v[9],
-            phi: v[10],
-            g: v[11],
-            v0: v[12],
-            x0: v[13],
-            y0: v[14],
-            psi0: v[15],
-        };
-        let options = Options {
-            traction_law,
-            coupling,
-            v_eps: v[16],
-            r_eps: v[17],
-            solver,
-            h: v[18],
-            rtol: v[19],
-            atol: v[20],
-            h_max: v[21],
-        };
-        Ok(TrackedVehicle {
-            params,
-            options,
-            omega: [v[22], v[23]],
-            state: [v[24], v[25], v[26], v[27], v[28], v[29]],
-            time: v[30],
-            initialized,
-            solver_memory: SolverMemory { h_last: v[31] },
-            last_stats: Stats::default(),
-        })
+        .set(base, vr, x)?;
+        self.omega = [inputs.omega_l, inputs.omega_r];
+        Ok(found)
     }
-}
 
-fn finite(name: &str, value: f64) -> ModelResult<()> {
-    if value.is_finite() {
+    /// Make sure `self.derived` holds the validated constants of the current
+    /// parameters and options.
+    fn ensure_derived(&mut self) -> ModelResult<()> {
+        if let Some(d) = &self.derived {
+            if d.params.bits_eq(&self.params) && d.options.bits_eq(&self.options) {
+                return d.result.as_ref().map(|_| ()).map_err(Clone::clone);
+            }
+        }
+        self.generation += 1;
+        let result = Self::validated_consts(&self.params, &self.options);
+        let ok = result.as_ref().map(|_| ()).map_err(Clone::clone);
+        self.derived = Some(Derived { params: self.params, options: self.options, generation: self.generation, result });
+        ok
+    }
+
+    /// Make sure the signal cache holds the signals at the current inputs and
+    /// state (NaN, with the reason, when the parameters are not valid).
+    fn refresh_signals(&mut self) -> ModelResult<()> {
+        if let Err(e) = self.ensure_derived() {
+            self.signal_cache = None;
+            return Err(e);
+        }
+        let d = self.derived.as_ref().expect("ensured");
+        let state = self.current_state();
+        if let Some(sc) = &self.signal_cache {
+            if sc.generation == d.generation && sc.inputs.bits_eq(&self.inputs()) && same_bits(&sc.state, &state) {
+                return Ok(());
+            }
+        }
+        let c = d.result.as_ref().expect("ensured valid");
+        let (_, v) = rhs::eval(c, &state, self.omega);
+        self.signal_cache = Some(SignalCache { generation: d.generation, inputs: self.inputs(), state, signals: v.signals });
         Ok(())
-    } else {
-        Err(ModelError::Error(format!(
-            "{name} = {value} is not a finite number"
-        )))
+    }
+
+    fn set(&mut self, base: BaseType, vr: u32, x: Value) -> ModelResult<()> {
+        let var = md::lookup(base, vr)
+            .ok_or_else(|| ModelError::Error(format!("no {base:?} variable has value reference {vr}")))?;
+        check_set(var, x).map_err(ModelError::Error)?;
+        self.set_unchecked(base, vr, x).map_err(ModelError::Error)?;
+        Ok(())
+    }
+
+    fn get_other(&self, base: BaseType, vr: u32) -> ModelResult<Value> {
+        let (pose, signals) = (Pose::default(), Signals::default());
+        let inputs = self.inputs();
+        let v = Vars { inputs: &inputs, pose: &pose, signals: &signals, params: &self.params, options: &self.options };
+        v.get(base, vr).ok_or_else(|| ModelError::Error(format!("no {base:?} variable has value reference {vr}")))
     }
 }
 
-impl Slave for TrackedVehicle {
-    fn new() -> Self {
-        let params = Params::default();
-        TrackedVehicle {
-            params,
-            options: Options::default(),
-            omega: [0.0; 2],
-            state: Self::initial_state(&params),
-            time: 0.0,
-            initialized: false,
-            solver_memory: SolverMemory::default(),
-            last_stats: Stats::default(),
-        }
+impl Model for TrackedVehicle {
+    const INFO: &'static ModelInfo = &md::tracked_vehicle::INFO;
+    const GUID: &'static str = crate::GUID;
+
+    #[inline]
+    fn lookup(base: BaseType, vr: u32) -> Option<&'static Variable> {
+        md::lookup(base, vr)
     }
 
-    fn setup_experiment(
-        &mut self,
-        start_time: f64,
-        _stop_time: Option<f64>,
-        tolerance: Option<f64>,
-    ) {
+    fn new() -> Self {
+        Self::new_at(Params::default())
+    }
+
+    fn setup_experiment(&mut self, start_time: f64, _stop_time: Option<f64>, tolerance: Option<f64>) {
         self.time = start_time;
         if let Some(tol) = tolerance {
             self.options.rtol = tol;
@@ -346,221 +424,105 @@ impl Slave for TrackedVehicle {
     }
 
     fn exit_initialization(&mut self) -> ModelResult<()> {
-        Self::validate(&self.params, &self.options)?;
+        self.ensure_derived()?;
         self.state = Self::initial_state(&self.params);
         self.solver_memory = SolverMemory::default();
         self.initialized = true;
         Ok(())
     }
 
-    fn get_real(&self, vr: u32) -> f64 {
-        let s = self.current_state();
-        let p = &self.params;
-        let o = &self.options;
-        match vr {
-            vr::OMEGA_L => self.omega[0],
-            vr::OMEGA_R => self.omega[1],
-            vr::X => s[0],
-            vr::Y => s[1],
-            vr::PSI => s[2],
-            vr::VX => s[3],
-            vr::VY => s[4],
-            vr::YAW_RATE => s[5],
-            // Signals from the reported state and the current inputs.
-            vr::AX => self.signals().ax,
-            vr::AY => self.signals().ay,
-            vr::SLIP_L => self.signals().slip_l,
-            vr::SLIP_R => self.signals().slip_r,
-            vr::F_TL => self.signals().f_tl,
-            vr::F_TR => self.signals().f_tr,
-            vr::D_S => self.signals().d_s,
-            vr::R => p.r,
-            vr::A => p.a,
-            vr::C => p.c,
-            vr::K => p.k,
-            vr::MU_X => p.mu_x,
-            vr::MU_Y => p.mu_y,
-            vr::B => p.b,
-            vr::L => p.l,
-            vr::I => p.i_z,
-            vr::M => p.m,
-            vr::PHI => p.phi,
-            vr::G => p.g,
-            vr::V0 => p.v0,
-            vr::X0 => p.x0,
-            vr::Y0 => p.y0,
-            vr::PSI0 => p.psi0,
-            vr::V_EPS => o.v_eps,
-            vr::R_EPS => o.r_eps,
-            vr::H => o.h,
-            vr::RTOL => o.rtol,
-            vr::ATOL => o.atol,
-            vr::H_MAX => o.h_max,
-            _ => f64::NAN,
-        }
-    }
-
-    fn get_integer(&self, vr: u32) -> i32 {
-        match vr {
-            vr::TRACTION_LAW => self.options.traction_law as i32,
-            vr::SOLVER => self.options.solver as i32,
-            _ => 0,
-        }
-    }
-
-    fn get_boolean(&self, vr: u32) -> bool {
-        match vr {
-            vr::COUPLING => self.options.coupling,
-            _ => false,
-        }
-    }
-
-    fn get_string(&self, _vr: u32) -> &str {
-        ""
-    }
-
-    fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
-        let name = model_description::find(model_description::BaseType::Real, vr)
-            .map(|v| v.name)
-            .unwrap_or("?");
-        finite(name, value)?;
-        let p = &mut self.params;
-        let o = &mut self.options;
-        match vr {
-            vr::OMEGA_L => self.omega[0] = value,
-            vr::OMEGA_R => self.omega[1] = value,
-            vr::R => p.r = value,
-            vr::A => p.a = value,
-            vr::C => p.c = value,
-            vr::K => p.k = value,
-            vr::MU_X => p.mu_x = value,
-            vr::MU_Y => p.mu_y = value,
-            vr::B => p.b = value,
-            vr::L => p.l = value,
-            vr::I => p.i_z = value,
-            vr::M => p.m = value,
-            vr::PHI => p.phi = value,
-            vr::G => p.g = value,
-            vr::V0 => p.v0 = value,
-            vr::X0 => p.x0 = value,
-            vr::Y0 => p.y0 = value,
-            vr::PSI0 => p.psi0 = value,
-            vr::V_EPS => o.v_eps = value,
-            vr::R_EPS => o.r_eps = value,
-            vr::H => o.h = value,
-            vr::RTOL => o.rtol = value,
-            vr::ATOL => o.atol = value,
-            vr::H_MAX => o.h_max = value,
-            _ => {
-                return Err(ModelError::Error(format!(
-                    "{name} (value reference {vr}) cannot be set"
-                )))
-            }
-        }
-        Ok(())
-    }
-
-    fn set_integer(&mut self, vr: u32, value: i32) -> ModelResult<()> {
-        match (vr, value) {
-            (vr::TRACTION_LAW, 0) => self.options.traction_law = TractionLaw::JanosiHanamoto,
-            (vr::TRACTION_LAW, 1) => self.options.traction_law = TractionLaw::AsPrinted,
-            (vr::SOLVER, 0) => self.options.solver = SolverKind::FixedBs3,
-            (vr::SOLVER, 1) => self.options.solver = SolverKind::Default,
-            (vr::TRACTION_LAW, v) => {
-                return Err(ModelError::Error(format!(
-                    "traction_law = {v}: must be 0 (Janosi-Hanamoto) or 1 (as printed)"
-                )))
-            }
-            (vr::SOLVER, v) => {
-                return Err(ModelError::Error(format!(
-                    "solver = {v}: must be 0 (paper's ode3) or 1 (default)"
-                )))
-            }
-            _ => {
-                return Err(ModelError::Error(format!(
-                    "integer value reference {vr} cannot be set"
-                )))
-            }
-        }
-        Ok(())
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) -> ModelResult<()> {
-        match vr {
-            vr::COUPLING => self.options.coupling = value,
-            _ => {
-                return Err(ModelError::Error(format!(
-                    "boolean value reference {vr} cannot be set"
-                )))
-            }
-        }
-        Ok(())
-    }
-
-    fn set_string(&mut self, vr: u32, _value: &str) -> ModelResult<()> {
-        Err(ModelError::Error(format!(
-            "string value reference {vr} cannot be set"
-        )))
+    fn initialized(&self) -> bool {
+        self.initialized
     }
 
     fn time(&self) -> f64 {
         self.time
     }
 
+    fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> ModelResult<()> {
+        let signals_ok = self.refresh_signals();
+        let signals = self.signal_cache.map_or(NAN_SIGNALS, |c| c.signals);
+        let pose = pose_of(&self.current_state());
+        let inputs = self.inputs();
+        let v = Vars { inputs: &inputs, pose: &pose, signals: &signals, params: &self.params, options: &self.options };
+        for (o, &r) in out.iter_mut().zip(vrs) {
+            *o = v
+                .get(BaseType::Real, r)
+                .and_then(Value::as_real)
+                .ok_or_else(|| ModelError::Error(format!("no Real variable has value reference {r}")))?;
+        }
+        if let Err(e) = signals_ok {
+            if let Some(k) = out.iter().position(|x| x.is_nan()) {
+                let name = md::lookup(BaseType::Real, vrs[k]).map_or("?", |v| v.name);
+                return Err(ModelError::Error(format!("output {name} cannot be computed: {}", e.message())));
+            }
+        }
+        Ok(())
+    }
+
+    fn get_integer(&mut self, vr: u32) -> ModelResult<i32> {
+        self.get_other(BaseType::Integer, vr)?
+            .as_integer()
+            .ok_or_else(|| ModelError::Error(format!("value reference {vr} is not an Integer")))
+    }
+
+    fn get_boolean(&mut self, vr: u32) -> ModelResult<bool> {
+        self.get_other(BaseType::Boolean, vr)?
+            .as_boolean()
+            .ok_or_else(|| ModelError::Error(format!("value reference {vr} is not a Boolean")))
+    }
+
+    fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
+        self.set(BaseType::Real, vr, Value::Real(value))
+    }
+
+    fn set_integer(&mut self, vr: u32, value: i32) -> ModelResult<()> {
+        self.set(BaseType::Integer, vr, Value::Integer(value))
+    }
+
+    fn set_boolean(&mut self, vr: u32, value: bool) -> ModelResult<()> {
+        self.set(BaseType::Boolean, vr, Value::Boolean(value))
+    }
+}
+
+impl CoSimulation for TrackedVehicle {
+    /// Errors (fmi2Error): not initialized, a step that is not finite and
+    /// > 0, non-finite inputs, invalid parameters. A failure of the solver
+    /// (step-size underflow, too many internal steps, a non-finite state) is
+    /// a discard: the state is unchanged and a smaller step may succeed.
     fn do_step(&mut self, step: f64) -> ModelResult<()> {
         if !self.initialized {
-            return Err(ModelError::Error(
-                "do_step before exit_initialization".into(),
-            ));
+            return Err(ModelError::Error("do_step before exit_initialization".into()));
         }
         if !(step.is_finite() && step > 0.0) {
-            return Err(ModelError::Error(format!(
-                "communication step size {step} must be a finite number > 0"
-            )));
+            return Err(ModelError::Error(format!("communication step size {step} must be a finite number > 0")));
         }
         finite("input omega_L", self.omega[0])?;
         finite("input omega_R", self.omega[1])?;
-        // Parameters may have been changed since initialization (tunable ones,
-        // or through the public fields): check again, it is cheap.
-        Self::validate(&self.params, &self.options)?;
-        let c = rhs::Consts::new(&self.params, &self.options);
+        self.ensure_derived()?;
+        let c = match &self.derived {
+            Some(Derived { result: Ok(c), .. }) => c,
+            _ => unreachable!("ensure_derived succeeded"),
+        };
+        let omega = self.omega;
         let mut y = self.state;
         let mut mem = self.solver_memory;
         let result = match self.options.solver {
-            SolverKind::FixedBs3 => solver::fixed_bs3(&c, &mut y, self.omega, step, self.options.h),
+            SolverKind::FixedBs3 => solver::fixed_bs3(c, &mut y, omega, step, self.options.h),
+            SolverKind::Default if step < TINY_STEP => solver::fixed_bs3(c, &mut y, omega, step, step),
             SolverKind::Default => {
                 let tol = solver::Tolerances::of(&self.options);
-                solver::rosenbrock23(&c, &mut y, self.omega, step, &tol, &mut mem)
+                solver::rosenbrock23(c, &mut y, omega, step, &tol, &mut mem)
             }
         };
-        let stats = result.map_err(|e| ModelError::Error(format!("at t = {}: {e}", self.time)))?;
+        let stats = result.map_err(|e| ModelError::Discard(format!("at t = {}: {e}", self.time)))?;
         if !y.iter().all(|v| v.is_finite()) {
-            return Err(ModelError::Error(format!(
-                "at t = {}: the solver produced a non-finite state",
-                self.time
-            )));
+            return Err(ModelError::Discard(format!("at t = {}: the solver produced a non-finite state", self.time)));
         }
         self.state = y;
         self.solver_memory = mem;
         self.last_stats = stats;
         self.time += step;
-        Ok(())
-    }
-
-    /// Format: 8-byte tag `TVMODEL2`, u32 total length, 4 flag bytes
-    /// (traction_law, coupling, solver, initialized), then 31 little-endian
-    /// f64: 16 params, v_eps, r_eps, h, rtol, atol, omega_L, omega_R, the six
-    /// states, time, the default solver's last step size.
-    fn serialize(&self, out: &mut Vec<u8>) {
-        self.write_bytes(out);
-    }
-
-    fn deserialize(&mut self, bytes: &[u8]) -> ModelResult<()> {
-        let restored = Self::read_bytes(bytes)?;
-        if restored.initialized {
-            Self::validate(&restored.params, &restored.options)?;
-        }
-        *self = restored;
         Ok(())
     }
 }

@@ -1,107 +1,136 @@
 //! Tests of the generic layer against a small mock model (no physics), so
 //! the state machine, checks and FMU-state handling are tested on their own.
 
-use super::instance::{Instance, Sink};
-use super::state::State;
-use super::types::{fmi2FMUstate, fmi2Status::*};
-use crate::slave::{ModelError, ModelResult, Slave};
-use model_description::vr;
+use crate::instance::{Instance, Sink};
+use crate::model::{CoSimulation, Model, ModelError, ModelResult};
+use crate::state::State;
+use crate::types::{fmi2FMUstate, fmi2Status::*};
+use fmi2_description::{declare_variables, BaseType, DefaultExperiment, ModelInfo, Value};
+use serde::{Deserialize, Serialize};
+
+declare_variables! {
+    inputs: pub struct MockInputs(input, continuous, default) {
+        u: f64 = 0.0 => "omega_L" @ OMEGA_L = 0, "input";
+    }
+    outputs: pub struct MockOutputs(output, continuous, calculated) {
+        x: f64 => "X" @ X = 10, "state";
+    }
+    params: pub struct MockParams(parameter, fixed, exact) {
+        r: f64 = 0.025 => "r" @ R = 100, "a parameter without a declared range";
+        k: f64 = 1.0 => "k" @ K = 101, "a parameter with a range", min 0.5, max 2.0;
+        solver: i32 = 1 => "solver" @ SOLVER = 201, "an integer", min 0, max 1;
+        flag: bool = true => "flag" @ FLAG = 300, "a boolean";
+    }
+}
+
+const INFO: ModelInfo = ModelInfo {
+    model_name: "Mock",
+    model_identifier: "Mock",
+    description: "mock",
+    author: "",
+    version: "0",
+    license: "MIT",
+    variables: VARIABLES,
+    units: &[],
+    log_categories: &[
+        ("logEvents", ""),
+        ("logStatusWarning", ""),
+        ("logStatusError", ""),
+        ("logAll", ""),
+    ],
+    default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 1.0, tolerance: None, step_size: 0.1 },
+};
 
 /// x' = omega_L; parameter r scales nothing but is kept in the state.
-/// omega_L > 100 → the step is discarded; omega_L == 13 → the step panics.
-#[derive(Clone, Debug, PartialEq)]
+/// omega_L * h > 100 → the step is discarded (a smaller one succeeds);
+/// omega_L == 13 → the step panics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 struct Mock {
     t: f64,
     x: f64,
-    u: f64,
-    r: f64,
+    inputs: MockInputs,
+    params: MockParams,
+    init: bool,
 }
 
-impl Slave for Mock {
-    fn new() -> Self {
-        Mock {
-            t: 0.0,
-            x: 0.0,
-            u: 0.0,
-            r: 0.025,
+impl Mock {
+    fn vars<'a>(&'a self, out: &'a MockOutputs) -> Vars<'a> {
+        Vars { inputs: &self.inputs, outputs: out, params: &self.params }
+    }
+    fn set(&mut self, base: BaseType, v: u32, x: Value) -> ModelResult<()> {
+        if matches!(x, Value::Real(r) if r.is_nan()) {
+            return Err(ModelError::Error("NaN".into()));
         }
+        let mut o = MockOutputs::default();
+        let mut w = VarsMut { inputs: &mut self.inputs, outputs: &mut o, params: &mut self.params };
+        w.set(base, v, x).map_err(ModelError::Error)?;
+        Ok(())
+    }
+    fn get(&self, base: BaseType, v: u32) -> ModelResult<Value> {
+        let out = MockOutputs { x: self.x };
+        self.vars(&out).get(base, v).ok_or_else(|| ModelError::Error(format!("vr {v}")))
+    }
+}
+
+impl Model for Mock {
+    const INFO: &'static ModelInfo = &INFO;
+    const GUID: &'static str = "{mock}";
+
+    fn lookup(base: BaseType, vr: u32) -> Option<&'static fmi2_description::Variable> {
+        lookup(base, vr)
+    }
+    fn new() -> Self {
+        Mock { t: 0.0, x: 0.0, inputs: MockInputs::default(), params: MockParams::default(), init: false }
     }
     fn setup_experiment(&mut self, start: f64, _stop: Option<f64>, _tol: Option<f64>) {
         self.t = start;
     }
     fn exit_initialization(&mut self) -> ModelResult<()> {
-        if self.r <= 0.0 {
+        if self.params.r <= 0.0 {
             return Err(ModelError::Error("r must be > 0".into()));
         }
+        self.init = true;
         Ok(())
     }
-    fn get_real(&self, v: u32) -> f64 {
-        match v {
-            vr::X => self.x,
-            vr::OMEGA_L => self.u,
-            vr::R => self.r,
-            _ => 0.0,
-        }
-    }
-    fn get_integer(&self, _: u32) -> i32 {
-        7
-    }
-    fn get_boolean(&self, _: u32) -> bool {
-        true
-    }
-    fn get_string(&self, _: u32) -> &str {
-        ""
-    }
-    fn set_real(&mut self, v: u32, x: f64) -> ModelResult<()> {
-        if x.is_nan() {
-            return Err(ModelError::Error("NaN".into()));
-        }
-        match v {
-            vr::OMEGA_L => self.u = x,
-            vr::R => self.r = x,
-            _ => {}
-        }
-        Ok(())
-    }
-    fn set_integer(&mut self, _: u32, _: i32) -> ModelResult<()> {
-        Ok(())
-    }
-    fn set_boolean(&mut self, _: u32, _: bool) -> ModelResult<()> {
-        Ok(())
-    }
-    fn set_string(&mut self, _: u32, _: &str) -> ModelResult<()> {
-        Ok(())
+    fn initialized(&self) -> bool {
+        self.init
     }
     fn time(&self) -> f64 {
         self.t
     }
-    fn do_step(&mut self, h: f64) -> ModelResult<()> {
-        if self.u > 100.0 {
-            return Err(ModelError::Discard("too fast".into()));
+    fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> ModelResult<()> {
+        for (o, &v) in out.iter_mut().zip(vrs) {
+            *o = self.get(BaseType::Real, v)?.as_real().unwrap();
         }
-        if self.u == 13.0 {
-            panic!("unlucky input");
-        }
-        self.x += self.u * h;
-        self.t += h;
         Ok(())
     }
-    fn serialize(&self, out: &mut Vec<u8>) {
-        for v in [self.t, self.x, self.u, self.r] {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
+    fn get_integer(&mut self, _: u32) -> ModelResult<i32> {
+        Ok(7)
     }
-    fn deserialize(&mut self, b: &[u8]) -> ModelResult<()> {
-        if b.len() != 32 {
-            return Err(ModelError::Error(format!("{} bytes, expected 32", b.len())));
+    fn get_boolean(&mut self, v: u32) -> ModelResult<bool> {
+        Ok(self.get(BaseType::Boolean, v)?.as_boolean().unwrap())
+    }
+    fn set_real(&mut self, v: u32, x: f64) -> ModelResult<()> {
+        self.set(BaseType::Real, v, Value::Real(x))
+    }
+    fn set_integer(&mut self, v: u32, x: i32) -> ModelResult<()> {
+        self.set(BaseType::Integer, v, Value::Integer(x))
+    }
+    fn set_boolean(&mut self, v: u32, x: bool) -> ModelResult<()> {
+        self.set(BaseType::Boolean, v, Value::Boolean(x))
+    }
+}
+
+impl CoSimulation for Mock {
+    fn do_step(&mut self, h: f64) -> ModelResult<()> {
+        if self.inputs.u * h > 100.0 {
+            return Err(ModelError::Discard("too fast".into()));
         }
-        let f = |i: usize| f64::from_le_bytes(b[8 * i..8 * i + 8].try_into().unwrap());
-        *self = Mock {
-            t: f(0),
-            x: f(1),
-            u: f(2),
-            r: f(3),
-        };
+        if self.inputs.u == 13.0 {
+            panic!("unlucky input");
+        }
+        self.x += self.inputs.u * h;
+        self.t += h;
         Ok(())
     }
 }
@@ -272,12 +301,101 @@ fn discard_goes_to_step_failed() {
     assert_eq!(i.get_boolean_status(3, &mut b), fmi2OK);
     assert_eq!(b, 0);
     assert_eq!(x(&mut i), 0.5);
-    assert_eq!(i.do_step(0.5, 0.5, false), fmi2Error);
+    // The discard message is a warning, not an error.
+    let last = i.captured().last().map(|r| (r.status, r.category.clone()));
+    assert_eq!(last, None, "logging is off: nothing but errors is logged");
+    // In StepFailed: setters are not allowed (the standard's table) ...
+    let mut j = initialized();
+    j.set_real(&[vr::OMEGA_L], &[1000.0]);
+    assert_eq!(j.do_step(0.0, 0.5, false), fmi2Discard);
+    assert_eq!(j.set_real(&[vr::OMEGA_L], &[1.0]), fmi2Error);
+    assert!(last_error(&j).contains("fmi2SetReal: Illegal call sequence (instance state is StepFailed)"));
+    // ... a step from anywhere but the last successful time is an error ...
+    let mut j = initialized();
+    j.set_real(&[vr::OMEGA_L], &[1000.0]);
+    assert_eq!(j.do_step(0.0, 0.5, false), fmi2Discard);
+    assert_eq!(j.do_step(0.5, 0.05, false), fmi2Error);
+    assert!(last_error(&j).contains("differs from the instance time"));
+    // ... a retry with a smaller step from the same point succeeds (superset).
+    assert_eq!(i.do_step(0.5, 0.05, false), fmi2OK);
+    assert_eq!(i.state, State::StepComplete);
+    assert_eq!(x(&mut i), 50.5);
+    assert_eq!(i.get_real_status(2, &mut t), fmi2OK);
+    assert_eq!(t, 0.55);
+    // Terminate and Reset are allowed after a discard.
     let mut i = initialized();
     i.set_real(&[vr::OMEGA_L], &[1000.0]);
     i.do_step(0.0, 0.5, false);
     assert_eq!(i.terminate(), fmi2OK);
     assert_eq!(i.state, State::Terminated);
+    let mut i = initialized();
+    i.set_real(&[vr::OMEGA_L], &[1000.0]);
+    i.do_step(0.0, 0.5, false);
+    assert_eq!(i.reset(), fmi2OK);
+    assert_eq!(i.state, State::Instantiated);
+}
+
+#[test]
+fn discard_then_set_fmu_state_redoes_the_step() {
+    unsafe {
+        let mut i = initialized();
+        i.set_real(&[vr::OMEGA_L], &[1000.0]);
+        let mut s: fmi2FMUstate = std::ptr::null_mut();
+        assert_eq!(i.get_fmu_state(&mut s), fmi2OK);
+        assert_eq!(i.do_step(0.0, 0.5, false), fmi2Discard);
+        assert_eq!(i.set_fmu_state(s), fmi2OK);
+        assert_eq!(i.state, State::StepComplete);
+        // Back in StepComplete: inputs can be set again, smaller steps run.
+        assert_eq!(i.set_real(&[vr::OMEGA_L], &[100.0]), fmi2OK);
+        assert_eq!(i.do_step(0.0, 0.5, false), fmi2OK);
+        assert_eq!(x(&mut i), 50.0);
+        assert_eq!(i.free_fmu_state(&mut s), fmi2OK);
+    }
+}
+
+#[test]
+fn declared_ranges_are_checked_at_set_time_and_sets_are_atomic() {
+    let mut i = new(true);
+    assert_eq!(i.set_real(&[vr::K], &[2.0]), fmi2OK);
+    assert_eq!(i.set_real(&[vr::K], &[0.4]), fmi2Error);
+    assert!(
+        last_error(&i).contains("fmi2SetReal: k = 0.4 is outside its declared range [0.5, 2.0]"),
+        "{}",
+        last_error(&i)
+    );
+    let mut i = new(false);
+    assert_eq!(i.set_integer(&[vr::SOLVER], &[2]), fmi2Error);
+    assert!(last_error(&i).contains("solver = 2 is outside its declared range [0, 1]"));
+    // One bad value: nothing of the call is applied.
+    let mut i = new(false);
+    assert_eq!(i.set_real(&[vr::R, vr::K], &[0.5, 3.0]), fmi2Error);
+    i.reset();
+    let mut v = [0.0];
+    assert_eq!(i.get_real(&[vr::R], &mut v), fmi2OK);
+    assert_eq!(v[0], 0.025);
+    // Non-finite values are refused for inputs too, but inputs may leave min/max.
+    let mut i = initialized();
+    assert_eq!(i.set_real(&[vr::OMEGA_L], &[f64::INFINITY]), fmi2Error);
+    let mut i = initialized();
+    assert_eq!(i.set_real(&[vr::OMEGA_L], &[1e6]), fmi2OK);
+    // Booleans: any non-zero is true.
+    let mut i = new(false);
+    assert_eq!(i.set_boolean(&[vr::FLAG], &[0]), fmi2OK);
+    let mut b = [1];
+    assert_eq!(i.get_boolean(&[vr::FLAG], &mut b), fmi2OK);
+    assert_eq!(b[0], 0);
+    assert_eq!(i.set_boolean(&[vr::FLAG], &[42]), fmi2OK);
+    assert_eq!(i.get_boolean(&[vr::FLAG], &mut b), fmi2OK);
+    assert_eq!(b[0], 1);
+}
+
+#[test]
+fn non_finite_outputs_are_never_returned_with_ok() {
+    let mut i = initialized();
+    i.model.x = f64::NAN;
+    let mut v = [0.0];
+    assert_eq!(i.get_real(&[vr::X], &mut v), fmi2Error);
+    assert!(last_error(&i).contains("X = NaN is not finite"), "{}", last_error(&i));
 }
 
 #[test]
@@ -427,45 +545,41 @@ fn fmu_states_belong_to_their_instance_and_die_with_it() {
     }
 }
 
-/// The exported C functions, where no logger is involved.
+/// The exported C functions' bodies, where no logger is involved.
 mod exports {
-    use crate::fmi2::exports::*;
-    use crate::fmi2::types::{fmi2CallbackFunctions, fmi2Status::*};
+    use super::Mock;
+    use crate::ffi::*;
+    use crate::model::Model;
+    use crate::types::{fmi2CallbackFunctions, fmi2Status::*};
     use std::ffi::CStr;
     use std::ptr::null_mut;
 
     #[test]
     fn version_and_platform() {
         unsafe {
-            assert_eq!(CStr::from_ptr(fmi2GetVersion()).to_str().unwrap(), "2.0");
-            assert_eq!(
-                CStr::from_ptr(fmi2GetTypesPlatform()).to_str().unwrap(),
-                "default"
-            );
+            assert_eq!(CStr::from_ptr(get_version()).to_str().unwrap(), "2.0");
+            assert_eq!(CStr::from_ptr(get_types_platform()).to_str().unwrap(), "default");
         }
     }
 
     #[test]
     fn null_component_is_an_error_everywhere() {
         unsafe {
-            assert_eq!(fmi2DoStep(null_mut(), 0.0, 0.1, 1), fmi2Error);
-            assert_eq!(fmi2Reset(null_mut()), fmi2Error);
-            assert_eq!(fmi2EnterInitializationMode(null_mut()), fmi2Error);
-            assert_eq!(
-                fmi2GetReal(null_mut(), std::ptr::null(), 0, null_mut()),
-                fmi2Error
-            );
-            assert_eq!(fmi2SetFMUstate(null_mut(), null_mut()), fmi2Error);
-            assert_eq!(fmi2GetRealStatus(null_mut(), 2, null_mut()), fmi2Error);
-            fmi2FreeInstance(null_mut());
+            assert_eq!(do_step::<Mock>(null_mut(), 0.0, 0.1, 1), fmi2Error);
+            assert_eq!(reset::<Mock>(null_mut()), fmi2Error);
+            assert_eq!(enter_initialization_mode::<Mock>(null_mut()), fmi2Error);
+            assert_eq!(get_real::<Mock>(null_mut(), std::ptr::null(), 0, null_mut()), fmi2Error);
+            assert_eq!(set_fmu_state::<Mock>(null_mut(), null_mut()), fmi2Error);
+            assert_eq!(get_real_status::<Mock>(null_mut(), 2, null_mut()), fmi2Error);
+            free_instance::<Mock>(null_mut());
         }
     }
 
     #[test]
     fn instantiate_without_callbacks_or_logger_returns_null() {
-        let guid = std::ffi::CString::new(crate::GUID).unwrap();
+        let guid = std::ffi::CString::new(<Mock as Model>::GUID).unwrap();
         unsafe {
-            let c = fmi2Instantiate(
+            let c = instantiate::<Mock>(
                 c"x".as_ptr(),
                 1,
                 guid.as_ptr(),
@@ -482,8 +596,82 @@ mod exports {
                 stepFinished: None,
                 componentEnvironment: null_mut(),
             };
-            let c = fmi2Instantiate(c"x".as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
+            let c = instantiate::<Mock>(c"x".as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
             assert!(c.is_null());
+        }
+    }
+}
+
+/// Component pointers are checked against the live-instance set before any
+/// dereference.
+mod live_instances {
+    use super::Mock;
+    use crate::ffi::*;
+    use crate::instance::Instance;
+    use crate::model::Model;
+    use crate::registry;
+    use crate::types::*;
+    use std::ffi::{c_char, c_void, CString};
+
+    unsafe extern "C" fn quiet(_: *mut c_void, _: *const c_char, _: fmi2Status, _: *const c_char, _: *const c_char) {}
+
+    type Fixed = unsafe extern "C" fn(*mut c_void, *const c_char, fmi2Status, *const c_char, *const c_char);
+
+    fn callbacks() -> fmi2CallbackFunctions {
+        fmi2CallbackFunctions {
+            // SAFETY: called with the five fixed arguments only (see benches).
+            logger: Some(unsafe { std::mem::transmute::<Fixed, fmi2CallbackLogger>(quiet) }),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        }
+    }
+
+    unsafe fn new_instance(cb: &fmi2CallbackFunctions) -> fmi2Component {
+        let guid = CString::new(<Mock as Model>::GUID).unwrap();
+        let c = instantiate::<Mock>(c"live".as_ptr(), 1, guid.as_ptr(), c"file:///tmp".as_ptr(), cb, 0, 0);
+        assert!(!c.is_null());
+        c
+    }
+
+    #[test]
+    fn freed_and_made_up_components_are_errors() {
+        use fmi2Status::*;
+        let cb = callbacks();
+        unsafe {
+            let c = new_instance(&cb);
+            assert!(registry::is_live(c as *const Instance<Mock>));
+            assert_eq!(setup_experiment::<Mock>(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
+            free_instance::<Mock>(c);
+            assert!(!registry::is_live(c as *const Instance<Mock>));
+            // The stale pointer is refused by every kind of function.
+            assert_eq!(enter_initialization_mode::<Mock>(c), fmi2Error);
+            assert_eq!(do_step::<Mock>(c, 0.0, 0.1, 0), fmi2Error);
+            let mut x = 0.0;
+            assert_eq!(get_real::<Mock>(c, &10, 1, &mut x), fmi2Error);
+            assert_eq!(reset::<Mock>(c), fmi2Error);
+            // A second free is a no-op, not a double free.
+            free_instance::<Mock>(c);
+            // Memory that never was an instance (all bits set, not zero).
+            let mut junk = [u64::MAX; 64];
+            let j = junk.as_mut_ptr() as fmi2Component;
+            assert_eq!(reset::<Mock>(j), fmi2Error);
+            assert_eq!(do_step::<Mock>(j, 0.0, 0.1, 0), fmi2Error);
+            free_instance::<Mock>(j);
+            assert_eq!(junk, [u64::MAX; 64], "the made-up component was not written to");
+        }
+    }
+
+    #[test]
+    fn instances_are_keyed_by_model_type() {
+        let cb = callbacks();
+        unsafe {
+            let c = new_instance(&cb);
+            assert!(registry::is_live(c as *const Instance<Mock>));
+            // The same address is not a live instance of another type.
+            assert!(!registry::is_live(c as *const u8));
+            free_instance::<Mock>(c);
         }
     }
 }

@@ -1,5 +1,21 @@
-use super::*;
-use crate::table::{by_name, VARIABLES};
+//! The TrackedVehicle's modelDescription.xml, parsed back and compared with
+//! the declaration (the generic generator is `fmi2_description::xml`).
+
+use fmi2_description::xml::*;
+use model_description as table;
+use model_description::{by_name, Causality, Initial, Kind, Variability, VARIABLES};
+
+fn from_table() -> ModelDescription {
+    ModelDescription::new(&table::INFO)
+}
+
+fn guid() -> String {
+    from_table().guid()
+}
+
+fn model_description_xml() -> String {
+    from_table().xml()
+}
 use quick_xml::events::Event;
 use quick_xml::Reader;
 
@@ -142,13 +158,13 @@ fn opt_i32(el: &El, key: &str) -> Option<i32> {
 
 #[test]
 fn table_obeys_fmi_rules() {
-    let problems = check_rules(&ModelDescription::from_table());
+    let problems = check_rules(&from_table());
     assert!(problems.is_empty(), "{problems:#?}");
 }
 
 #[test]
 fn rule_checker_catches_violations() {
-    let base = ModelDescription::from_table();
+    let base = from_table();
     let out = base
         .variables
         .iter()
@@ -443,7 +459,7 @@ fn guid_is_deterministic_braced_and_in_the_xml() {
     assert_eq!(xml.matches(&g).count(), 1);
     assert!(!xml.contains(GUID_PLACEHOLDER));
     // The XML is the placeholder rendering with the GUID substituted.
-    let md = ModelDescription::from_table();
+    let md = from_table();
     assert_eq!(
         md.render(GUID_PLACEHOLDER).replace(GUID_PLACEHOLDER, &g),
         xml
@@ -452,7 +468,7 @@ fn guid_is_deterministic_braced_and_in_the_xml() {
 
 #[test]
 fn guid_changes_when_the_content_changes() {
-    let base = ModelDescription::from_table();
+    let base = from_table();
     let g0 = base.guid();
     let par = base.variables.iter().position(|v| v.name == "c").unwrap();
 
@@ -488,8 +504,8 @@ fn guid_changes_when_the_content_changes() {
 
 #[test]
 fn attribute_values_are_escaped_and_read_back() {
-    let mut md = ModelDescription::from_table();
-    let tricky = "a <b> & \"c\" 'd'\nsecond\tline\r";
+    let mut md = from_table();
+    let tricky = "a <b> & \"c\" 'd' > e";
     md.variables[0].description = tricky;
     let xml = md.xml();
     assert!(xml.contains("'d'"), "apostrophes stay readable");
@@ -500,4 +516,14 @@ fn attribute_values_are_escaped_and_read_back() {
         .next()
         .unwrap();
     assert_eq!(sv.attr("description"), Some(tricky));
+    // Whitespace control characters would not survive XML attribute-value
+    // normalization (a newline reads back as a space in a conforming parser):
+    // the rules refuse them, so a table with one does not build.
+    for bad in ["second\nline", "tab\there", "cr\r"] {
+        let mut md = from_table();
+        md.variables[0].description = bad;
+        let problems = check_rules(&md);
+        assert_eq!(problems.len(), 1, "{bad:?}: {problems:?}");
+        assert!(problems[0].contains("control character"), "{problems:?}");
+    }
 }

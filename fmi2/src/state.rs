@@ -1,6 +1,11 @@
 //! The instance state machine of FMI 2.0 Co-Simulation (standard §4.2.4,
 //! "state machine of calling sequence from master to slave") and, per
 //! function, the set of states in which the standard allows the call.
+//!
+//! Model Exchange adds its own states (EventMode, ContinuousTimeMode) as
+//! further bits of [`State`] and its functions' masks here, as in
+//! Reference-FMUs' fmi2Functions.c, where one mask per function covers both
+//! interface types; the common functions' masks then gain the ME states.
 
 use std::fmt;
 
@@ -129,7 +134,13 @@ pub mod mask {
         Mask::of(&[Instantiated, InitializationMode, StepComplete]);
     pub const GET_REAL_OUTPUT_DERIVATIVES: Mask =
         Mask::of(&[StepComplete, StepFailed, StepCanceled, Terminated, Error]);
-    pub const DO_STEP: Mask = Mask::of(&[StepComplete]);
+    /// The standard's table allows fmi2DoStep in StepComplete only. This
+    /// layer also allows it in StepFailed (a documented superset, as
+    /// Reference-FMUs, whose instances stay in StepComplete after a
+    /// discarded step): a discarded step leaves the model exactly at the
+    /// last successful time, so the master may retry from there with a
+    /// smaller step without restoring an FMU state first.
+    pub const DO_STEP: Mask = Mask::of(&[StepComplete, StepFailed]);
     pub const CANCEL_STEP: Mask = Mask::of(&[StepInProgress]);
     pub const GET_STATUS: Mask = Mask::of(&[StepComplete, StepInProgress, StepFailed, Terminated]);
 }

@@ -1,0 +1,329 @@
+//! The declaration macros.
+
+/// Declares an enumeration that an FMU exposes as an FMI Integer: the
+/// declared values are the Integer's min/max and the only values accepted.
+///
+/// ```
+/// fmi2_description::fmi_enum! {
+///     /// Integration method.
+///     pub enum Solver {
+///         /// Fixed step.
+///         Fixed = 0,
+///         /// Adaptive.
+///         Adaptive = 1,
+///     }
+/// }
+/// use fmi2_description::FmiEnum;
+/// assert_eq!((Solver::MIN, Solver::MAX), (0, 1));
+/// assert_eq!(Solver::from_i32(1), Some(Solver::Adaptive));
+/// assert_eq!(Solver::from_i32(2), None);
+/// ```
+#[macro_export]
+macro_rules! fmi_enum {
+    (
+        $(#[$m:meta])*
+        $vis:vis enum $E:ident {
+            $( $(#[$vm:meta])* $V:ident = $d:literal ),+ $(,)?
+        }
+    ) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash,
+                 $crate::serde::Serialize, $crate::serde::Deserialize)]
+        #[serde(crate = "fmi2_description::serde")]
+        #[repr(i32)]
+        $vis enum $E {
+            $( $(#[$vm])* $V = $d ),+
+        }
+
+        impl $crate::FmiEnum for $E {
+            const MIN: i32 = {
+                let mut m = i32::MAX;
+                $( if $d < m { m = $d; } )+
+                m
+            };
+            const MAX: i32 = {
+                let mut m = i32::MIN;
+                $( if $d > m { m = $d; } )+
+                m
+            };
+            #[inline]
+            fn from_i32(v: i32) -> Option<Self> {
+                match v {
+                    $( $d => Some($E::$V), )+
+                    _ => None,
+                }
+            }
+        }
+
+        impl $crate::FmiType for $E {
+            const BASE: $crate::BaseType = $crate::BaseType::Integer;
+            #[inline]
+            fn to_value(self) -> $crate::Value {
+                $crate::Value::Integer(self as i32)
+            }
+            #[inline]
+            fn from_value(v: $crate::Value) -> Option<Self> {
+                v.as_integer().and_then(<Self as $crate::FmiEnum>::from_i32)
+            }
+            #[inline]
+            fn bits(self) -> u64 {
+                self as i32 as u32 as u64
+            }
+        }
+    };
+}
+
+/// Declares the variables of an FMU, once. Syntax, one block per group of
+/// variables (a group becomes one Rust struct):
+///
+/// ```text
+/// declare_variables! {
+///     /// Doc of the struct.
+///     group: pub struct Name(causality, variability, initial) {
+///         field: type [= start] => "fmiName" @ VR_CONST = value_reference,
+///             "description"[, unit "unit"][, min -1.0][, max 1.0];
+///         ...
+///     }
+///     ...
+/// }
+/// ```
+///
+/// `type` is `f64` (Real), `i32` (Integer), `bool` (Boolean) or an
+/// enumeration declared with [`fmi_enum!`] (Integer, min/max from its
+/// values). `causality` is one of `parameter`, `calculated_parameter`,
+/// `input`, `output`, `local`; `variability` one of `constant`, `fixed`,
+/// `tunable`, `discrete`, `continuous`; `initial` one of `exact`, `approx`,
+/// `calculated`, `default` (no attribute: the FMI default; inputs). Rows without a start value
+/// default to the type's `Default` in the Rust struct and have no start in
+/// the XML (outputs with `initial = calculated`).
+///
+/// Generated, in the invoking module: `mod vr` (the value references),
+/// `mod var` (one `Variable` per row), `VARIABLES` (declaration order),
+/// `lookup(base, vr)`, `by_name(name)`, the structs with `Default`,
+/// `Serialize`/`Deserialize`, `bits_eq` and `check`, and the views `Vars` and
+/// `VarsMut` with `get`/`set` by value reference. The invoking crate must
+/// depend on `fmi2_description` under that name (for the serde derives).
+///
+/// ```
+/// fmi2_description::declare_variables! {
+///     inputs: pub struct Inputs(input, continuous, default) {
+///         u: f64 = 0.0 => "u" @ U = 0, "The input", unit "m", min -1.0, max 1.0;
+///     }
+///     params: pub struct Params(parameter, fixed, exact) {
+///         k: f64 = 2.0 => "k" @ K = 100, "A gain", min 0.0, max 10.0;
+///         n: i32 = 3 => "n" @ N = 200, "A count", min 1, max 9;
+///         on: bool = true => "on" @ ON = 300, "A switch";
+///     }
+/// }
+/// use fmi2_description::{BaseType, Value};
+/// assert_eq!(VARIABLES.len(), 4);
+/// assert_eq!(lookup(BaseType::Real, vr::K).unwrap().name, "k");
+/// assert!(lookup(BaseType::Integer, vr::K).is_none());
+/// let (mut i, mut p) = (Inputs::default(), Params::default());
+/// assert_eq!(Vars { inputs: &i, params: &p }.get(BaseType::Integer, vr::N), Some(Value::Integer(3)));
+/// assert_eq!(VarsMut { inputs: &mut i, params: &mut p }.set(BaseType::Real, vr::K, Value::Real(4.0)), Ok(true));
+/// assert_eq!(p.k, 4.0);
+/// assert!(p.check().is_ok());
+/// p.k = 11.0;
+/// assert!(p.check().unwrap_err().contains("outside its declared range [0.0, 10.0]"));
+/// ```
+#[macro_export]
+macro_rules! declare_variables {
+    (
+        $(
+            $(#[$gm:meta])*
+            $group:ident : $gvis:vis struct $S:ident ( $causality:ident, $variability:ident, $initial:ident ) {
+                $(
+                    $field:ident : $ty:ident $(= $start:expr)? => $name:literal @ $VR:ident = $vr:literal,
+                        $desc:literal $(, unit $unit:literal)? $(, min $min:literal)? $(, max $max:literal)? ;
+                )*
+            }
+        )*
+    ) => {
+        /// Value references, one constant per declared variable.
+        pub mod vr {
+            $( $( pub const $VR: u32 = $vr; )* )*
+        }
+
+        /// One [`Variable`]($crate::Variable) per declared variable.
+        pub mod var {
+            #[allow(unused_imports)]
+            use super::*;
+            $( $(
+                pub const $VR: $crate::Variable = $crate::Variable {
+                    name: $name,
+                    value_reference: $vr,
+                    description: $desc,
+                    causality: $crate::declare_variables!(@causality $causality),
+                    variability: $crate::declare_variables!(@variability $variability),
+                    initial: $crate::declare_variables!(@initial $initial),
+                    kind: $crate::declare_variables!(@kind $ty [$($start)?] [$($unit)?] [$($min)?] [$($max)?]),
+                };
+            )* )*
+        }
+
+        /// Every declared variable, in declaration order (the order of
+        /// `ModelVariables` in modelDescription.xml).
+        pub const VARIABLES: &[$crate::Variable] = &[ $( $( var::$VR, )* )* ];
+
+        /// The variable of a base type and value reference.
+        #[allow(dead_code)]
+        #[inline]
+        pub fn lookup(base: $crate::BaseType, value_reference: u32) -> Option<&'static $crate::Variable> {
+            match (base, value_reference) {
+                $( $( ($crate::declare_variables!(@base $ty), vr::$VR) => Some(&var::$VR), )* )*
+                _ => None,
+            }
+        }
+
+        /// The variable of a name.
+        #[allow(dead_code)]
+        pub fn by_name(name: &str) -> Option<&'static $crate::Variable> {
+            VARIABLES.iter().find(|v| v.name == name)
+        }
+
+        $(
+            $(#[$gm])*
+            #[derive(Debug, Clone, Copy, PartialEq,
+                     $crate::serde::Serialize, $crate::serde::Deserialize)]
+            #[serde(crate = "fmi2_description::serde")]
+            $gvis struct $S {
+                $(
+                    #[doc = $desc]
+                    pub $field: $ty,
+                )*
+            }
+
+            impl Default for $S {
+                /// The declared start values.
+                fn default() -> Self {
+                    $S {
+                        $( $field: $crate::declare_variables!(@start $ty $($start)?), )*
+                    }
+                }
+            }
+
+            #[allow(dead_code)]
+            impl $S {
+                /// Bitwise equality of every field (exact cache keys: NaN
+                /// equals NaN, -0.0 differs from 0.0).
+                #[inline]
+                pub fn bits_eq(&self, other: &Self) -> bool {
+                    (0u64 $( | ($crate::FmiType::bits(self.$field) ^ $crate::FmiType::bits(other.$field)) )*) == 0
+                }
+
+                /// Every value against its declaration ([`check_value`]($crate::check_value)).
+                pub fn check(&self) -> Result<(), String> {
+                    $( $crate::check_value(&var::$VR, $crate::FmiType::to_value(self.$field))?; )*
+                    Ok(())
+                }
+            }
+        )*
+
+        /// A read view of every group: get by base type and value reference.
+        #[derive(Clone, Copy)]
+        pub struct Vars<'a> {
+            $( pub $group: &'a $S, )*
+        }
+
+        #[allow(dead_code)]
+        impl Vars<'_> {
+            #[inline]
+            pub fn get(&self, base: $crate::BaseType, value_reference: u32) -> Option<$crate::Value> {
+                match (base, value_reference) {
+                    $( $(
+                        ($crate::declare_variables!(@base $ty), vr::$VR) =>
+                            Some($crate::FmiType::to_value(self.$group.$field)),
+                    )* )*
+                    _ => None,
+                }
+            }
+        }
+
+        /// A write view of every group: set by base type and value
+        /// reference. The value is not range-checked here (see
+        /// [`check_set`]($crate::check_set)).
+        pub struct VarsMut<'a> {
+            $( pub $group: &'a mut $S, )*
+        }
+
+        #[allow(dead_code)]
+        impl VarsMut<'_> {
+            /// `Ok(true)`: set; `Ok(false)`: no such variable; `Err`: a value
+            /// of the wrong type or an undeclared enumeration value.
+            #[inline]
+            pub fn set(
+                &mut self,
+                base: $crate::BaseType,
+                value_reference: u32,
+                value: $crate::Value,
+            ) -> Result<bool, String> {
+                match (base, value_reference) {
+                    $( $(
+                        ($crate::declare_variables!(@base $ty), vr::$VR) => {
+                            self.$group.$field = $crate::FmiType::from_value(value).ok_or_else(|| {
+                                format!("{} = {:?} is not one of its declared values", $name, value)
+                            })?;
+                            Ok(true)
+                        }
+                    )* )*
+                    _ => Ok(false),
+                }
+            }
+        }
+    };
+
+    (@causality parameter) => { $crate::Causality::Parameter };
+    (@causality calculated_parameter) => { $crate::Causality::CalculatedParameter };
+    (@causality input) => { $crate::Causality::Input };
+    (@causality output) => { $crate::Causality::Output };
+    (@causality local) => { $crate::Causality::Local };
+
+    (@variability constant) => { $crate::Variability::Constant };
+    (@variability fixed) => { $crate::Variability::Fixed };
+    (@variability tunable) => { $crate::Variability::Tunable };
+    (@variability discrete) => { $crate::Variability::Discrete };
+    (@variability continuous) => { $crate::Variability::Continuous };
+
+    (@initial default) => { None };
+    (@initial exact) => { Some($crate::Initial::Exact) };
+    (@initial approx) => { Some($crate::Initial::Approx) };
+    (@initial calculated) => { Some($crate::Initial::Calculated) };
+
+    (@opt) => { None };
+    (@opt $x:expr) => { Some($x) };
+
+    (@base f64) => { $crate::BaseType::Real };
+    (@base i32) => { $crate::BaseType::Integer };
+    (@base bool) => { $crate::BaseType::Boolean };
+    (@base $e:ident) => { $crate::BaseType::Integer };
+
+    (@start $ty:ident) => { <$ty as Default>::default() };
+    (@start $ty:ident $s:expr) => { $s };
+
+    (@kind f64 [$($s:expr)?] [$($u:literal)?] [$($lo:literal)?] [$($hi:literal)?]) => {
+        $crate::Kind::Real {
+            start: $crate::declare_variables!(@opt $($s)?),
+            min: $crate::declare_variables!(@opt $($lo)?),
+            max: $crate::declare_variables!(@opt $($hi)?),
+            unit: $crate::declare_variables!(@opt $($u)?),
+        }
+    };
+    (@kind i32 [$($s:expr)?] [] [$($lo:literal)?] [$($hi:literal)?]) => {
+        $crate::Kind::Integer {
+            start: $crate::declare_variables!(@opt $($s)?),
+            min: $crate::declare_variables!(@opt $($lo)?),
+            max: $crate::declare_variables!(@opt $($hi)?),
+        }
+    };
+    (@kind bool [$($s:expr)?] [] [] []) => {
+        $crate::Kind::Boolean { start: $crate::declare_variables!(@opt $($s)?) }
+    };
+    (@kind $e:ident [$s:expr] [] [] []) => {
+        $crate::Kind::Integer {
+            start: Some($s as i32),
+            min: Some(<$e as $crate::FmiEnum>::MIN),
+            max: Some(<$e as $crate::FmiEnum>::MAX),
+        }
+    };
+}

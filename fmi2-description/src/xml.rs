@@ -1,0 +1,637 @@
+//! `modelDescription.xml` of an FMI 2.0 Co-Simulation FMU, written from
+//! typed structs (the schema's elements as serde structs, serialized by
+//! quick-xml) from a model's [`ModelInfo`]. The XML is never edited by hand.
+//!
+//! The GUID is a UUID v5 of the XML rendered with a placeholder GUID, so any
+//! change of the table (or of this generator's output) changes the GUID. The
+//! output is deterministic: no generation date, fixed attribute order.
+
+use crate::{BaseType, Causality, DefaultExperiment, Initial, Kind, ModelInfo, Unit, Variability, Variable};
+use serde::{Serialize, Serializer};
+
+/// Stands in for the GUID while the GUID itself is derived.
+pub const GUID_PLACEHOLDER: &str = "{00000000-0000-0000-0000-000000000000}";
+
+/// Version of this generator (part of `generationTool`).
+pub const GENERATOR_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Everything the XML is made of: a model's [`ModelInfo`] as owned, editable
+/// values ([`ModelDescription::new`]); tests build variants to check that the
+/// GUID follows the content.
+#[derive(Debug, Clone)]
+pub struct ModelDescription {
+    pub model_name: &'static str,
+    pub model_identifier: &'static str,
+    pub description: &'static str,
+    pub author: &'static str,
+    pub version: &'static str,
+    pub license: &'static str,
+    pub variables: Vec<Variable>,
+    pub units: Vec<Unit>,
+    pub log_categories: Vec<(&'static str, &'static str)>,
+    pub default_experiment: DefaultExperiment,
+}
+
+/// The `initial` an FMI 2.0 importer assumes when the attribute is absent
+/// (FMI 2.0 spec, section 2.2.7), `None` where `initial` is not allowed.
+pub fn default_initial(c: Causality, v: Variability) -> Option<Initial> {
+    use Causality as C;
+    use Variability as V;
+    match (c, v) {
+        (C::Input, _) => None,
+        (_, V::Constant) => Some(Initial::Exact),
+        (C::Parameter, _) => Some(Initial::Exact),
+        (C::CalculatedParameter, _) | (C::Output, _) | (C::Local, _) => Some(Initial::Calculated),
+    }
+}
+
+/// The effective `initial` of a variable: its own, else the FMI default.
+pub fn effective_initial(v: &Variable) -> Option<Initial> {
+    v.initial.or_else(|| default_initial(v.causality, v.variability))
+}
+
+/// xs:double text that parses back to the same f64 (Rust's shortest
+/// round-trip form: `0.025`, `1e-6`, `10000000.0`).
+pub fn fmt_real(x: f64) -> String {
+    format!("{x:?}")
+}
+
+fn has_start(k: &Kind) -> bool {
+    match k {
+        Kind::Real { start, .. } => start.is_some(),
+        Kind::Integer { start, .. } => start.is_some(),
+        Kind::Boolean { start } => start.is_some(),
+        Kind::String { start } => start.is_some(),
+    }
+}
+
+/// `min <= max` and `start` within them, where given.
+fn check_range<T: PartialOrd + Copy>(
+    n: &str,
+    start: Option<T>,
+    min: Option<T>,
+    max: Option<T>,
+    errors: &mut Vec<String>,
+) {
+    if let (Some(lo), Some(hi)) = (min, max) {
+        if lo > hi {
+            errors.push(format!("{n}: min > max"));
+        }
+    }
+    if let (Some(s), Some(lo)) = (start, min) {
+        if s < lo {
+            errors.push(format!("{n}: start < min"));
+        }
+    }
+    if let (Some(s), Some(hi)) = (start, max) {
+        if s > hi {
+            errors.push(format!("{n}: start > max"));
+        }
+    }
+}
+
+/// XML normalizes whitespace characters in attribute values to spaces (and
+/// the serializer writes them as they are), so text that ends up in an
+/// attribute must not contain control characters.
+fn check_text(what: &str, s: &str, errors: &mut Vec<String>) {
+    if s.chars().any(char::is_control) {
+        errors.push(format!(
+            "{what}: contains a control character (newline, tab, ...), which XML attribute \
+             normalization would change"
+        ));
+    }
+}
+
+/// Checks the FMI 2.0 rules on causality, variability, initial, start,
+/// min/max, units and value references (FMI 2.0 spec, section 2.2.7).
+/// Returns one message per violation; empty means valid.
+pub fn check_rules(md: &ModelDescription) -> Vec<String> {
+    use Causality as C;
+    use Variability as V;
+    let mut errors = Vec::new();
+    check_text("model description", md.description, &mut errors);
+    for (i, v) in md.variables.iter().enumerate() {
+        let n = v.name;
+        if n.is_empty() {
+            errors.push(format!("variable {}: empty name", i + 1));
+        }
+        check_text(n, n, &mut errors);
+        check_text(n, v.description, &mut errors);
+        if md.variables[..i].iter().any(|w| w.name == n) {
+            errors.push(format!("{n}: duplicate name"));
+        }
+        if md.variables[..i]
+            .iter()
+            .any(|w| w.value_reference == v.value_reference && w.kind.base_type() == v.kind.base_type())
+        {
+            errors.push(format!("{n}: duplicate value reference {} for its type", v.value_reference));
+        }
+        let combo_ok = match v.variability {
+            V::Constant => matches!(v.causality, C::Output | C::Local),
+            V::Fixed | V::Tunable => matches!(v.causality, C::Parameter | C::CalculatedParameter | C::Local),
+            V::Discrete | V::Continuous => matches!(v.causality, C::Input | C::Output | C::Local),
+        };
+        if !combo_ok {
+            errors.push(format!(
+                "{n}: causality {:?} with variability {:?} is not allowed",
+                v.causality, v.variability
+            ));
+        }
+        if v.variability == V::Continuous && v.kind.base_type() != BaseType::Real {
+            errors.push(format!("{n}: only Real variables can be continuous"));
+        }
+        // Allowed values of `initial` (spec table in 2.2.7).
+        if let Some(init) = v.initial {
+            let allowed: &[Initial] = match (v.causality, v.variability) {
+                (C::Input, _) => &[],
+                (_, V::Constant) => &[Initial::Exact],
+                (C::Parameter, _) => &[Initial::Exact],
+                (C::CalculatedParameter, _) => &[Initial::Calculated, Initial::Approx],
+                (C::Local, V::Fixed | V::Tunable) => &[Initial::Calculated, Initial::Approx],
+                (C::Output | C::Local, _) => &[Initial::Calculated, Initial::Approx, Initial::Exact],
+            };
+            if !allowed.contains(&init) {
+                errors.push(format!(
+                    "{n}: initial {:?} not allowed for {:?}/{:?}",
+                    init, v.causality, v.variability
+                ));
+            }
+        }
+        let needs_start = v.causality == C::Input
+            || matches!(effective_initial(v), Some(Initial::Exact) | Some(Initial::Approx));
+        let start_forbidden = effective_initial(v) == Some(Initial::Calculated);
+        if needs_start && !has_start(&v.kind) {
+            errors.push(format!("{n}: needs a start value"));
+        }
+        if start_forbidden && has_start(&v.kind) {
+            errors.push(format!("{n}: initial=\"calculated\" must not have a start value"));
+        }
+        match v.kind {
+            Kind::Real { start, min, max, unit } => {
+                for x in [start, min, max].into_iter().flatten() {
+                    if !x.is_finite() {
+                        errors.push(format!("{n}: non-finite start/min/max"));
+                    }
+                }
+                check_range(n, start, min, max, &mut errors);
+                if let Some(u) = unit {
+                    if !md.units.iter().any(|d| d.name == u) {
+                        errors.push(format!("{n}: unit {u:?} is not in UnitDefinitions"));
+                    }
+                }
+            }
+            Kind::Integer { start, min, max } => check_range(n, start, min, max, &mut errors),
+            Kind::Boolean { .. } => {}
+            Kind::String { start } => {
+                if let Some(s) = start {
+                    check_text(n, s, &mut errors);
+                }
+            }
+        }
+    }
+    for (i, u) in md.units.iter().enumerate() {
+        if md.units[..i].iter().any(|w| w.name == u.name) {
+            errors.push(format!("unit {}: duplicate", u.name));
+        }
+    }
+    for (name, description) in &md.log_categories {
+        check_text(name, description, &mut errors);
+    }
+    errors
+}
+
+// ---- the schema's elements, as serde structs -------------------------------
+// Attributes are the fields named "@...", child elements the others, in the
+// order of the fmiModelDescription schema.
+
+/// An xs:double written in Rust's shortest round-trip form ([`fmt_real`]).
+struct Real(f64);
+
+impl Serialize for Real {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&fmt_real(self.0))
+    }
+}
+
+#[derive(Serialize)]
+#[serde(rename = "fmiModelDescription")]
+struct FmiModelDescription<'a> {
+    #[serde(rename = "@fmiVersion")]
+    fmi_version: &'a str,
+    #[serde(rename = "@modelName")]
+    model_name: &'a str,
+    #[serde(rename = "@guid")]
+    guid: &'a str,
+    #[serde(rename = "@description")]
+    description: &'a str,
+    #[serde(rename = "@author")]
+    author: &'a str,
+    #[serde(rename = "@version")]
+    version: &'a str,
+    #[serde(rename = "@license")]
+    license: &'a str,
+    #[serde(rename = "@generationTool")]
+    generation_tool: String,
+    #[serde(rename = "@variableNamingConvention")]
+    variable_naming_convention: &'a str,
+    #[serde(rename = "@numberOfEventIndicators")]
+    number_of_event_indicators: u32,
+    #[serde(rename = "CoSimulation")]
+    co_simulation: CoSimulation<'a>,
+    #[serde(rename = "UnitDefinitions", skip_serializing_if = "Option::is_none")]
+    unit_definitions: Option<UnitDefinitions<'a>>,
+    #[serde(rename = "LogCategories", skip_serializing_if = "Option::is_none")]
+    log_categories: Option<LogCategories<'a>>,
+    #[serde(rename = "DefaultExperiment")]
+    default_experiment: DefaultExperimentEl,
+    #[serde(rename = "ModelVariables")]
+    model_variables: ModelVariables<'a>,
+    #[serde(rename = "ModelStructure")]
+    model_structure: ModelStructure,
+}
+
+/// The Co-Simulation capabilities: what the generic FMI layer implements,
+/// the same for every model built from it.
+#[derive(Serialize)]
+struct CoSimulation<'a> {
+    #[serde(rename = "@modelIdentifier")]
+    model_identifier: &'a str,
+    #[serde(rename = "@needsExecutionTool")]
+    needs_execution_tool: bool,
+    #[serde(rename = "@canHandleVariableCommunicationStepSize")]
+    can_handle_variable_communication_step_size: bool,
+    #[serde(rename = "@canInterpolateInputs")]
+    can_interpolate_inputs: bool,
+    #[serde(rename = "@maxOutputDerivativeOrder")]
+    max_output_derivative_order: u32,
+    #[serde(rename = "@canRunAsynchronuously")]
+    can_run_asynchronuously: bool,
+    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
+    can_be_instantiated_only_once_per_process: bool,
+    #[serde(rename = "@canNotUseMemoryManagementFunctions")]
+    can_not_use_memory_management_functions: bool,
+    #[serde(rename = "@canGetAndSetFMUstate")]
+    can_get_and_set_fmu_state: bool,
+    #[serde(rename = "@canSerializeFMUstate")]
+    can_serialize_fmu_state: bool,
+    #[serde(rename = "@providesDirectionalDerivative")]
+    provides_directional_derivative: bool,
+}
+
+#[derive(Serialize)]
+struct UnitDefinitions<'a> {
+    #[serde(rename = "Unit")]
+    units: Vec<UnitEl<'a>>,
+}
+
+#[derive(Serialize)]
+struct UnitEl<'a> {
+    #[serde(rename = "@name")]
+    name: &'a str,
+    #[serde(rename = "BaseUnit")]
+    base_unit: BaseUnit,
+}
+
+/// SI exponents; zero exponents are left out.
+#[derive(Serialize)]
+struct BaseUnit {
+    #[serde(rename = "@kg", skip_serializing_if = "Option::is_none")]
+    kg: Option<i32>,
+    #[serde(rename = "@m", skip_serializing_if = "Option::is_none")]
+    m: Option<i32>,
+    #[serde(rename = "@s", skip_serializing_if = "Option::is_none")]
+    s: Option<i32>,
+    #[serde(rename = "@rad", skip_serializing_if = "Option::is_none")]
+    rad: Option<i32>,
+}
+
+#[derive(Serialize)]
+struct LogCategories<'a> {
+    #[serde(rename = "Category")]
+    categories: Vec<Category<'a>>,
+}
+
+#[derive(Serialize)]
+struct Category<'a> {
+    #[serde(rename = "@name")]
+    name: &'a str,
+    #[serde(rename = "@description")]
+    description: &'a str,
+}
+
+#[derive(Serialize)]
+struct DefaultExperimentEl {
+    #[serde(rename = "@startTime")]
+    start_time: Real,
+    #[serde(rename = "@stopTime")]
+    stop_time: Real,
+    #[serde(rename = "@tolerance", skip_serializing_if = "Option::is_none")]
+    tolerance: Option<Real>,
+    #[serde(rename = "@stepSize")]
+    step_size: Real,
+}
+
+#[derive(Serialize)]
+struct ModelVariables<'a> {
+    #[serde(rename = "ScalarVariable")]
+    variables: Vec<ScalarVariable<'a>>,
+}
+
+#[derive(Serialize)]
+struct ScalarVariable<'a> {
+    #[serde(rename = "@name")]
+    name: &'a str,
+    #[serde(rename = "@valueReference")]
+    value_reference: u32,
+    #[serde(rename = "@description", skip_serializing_if = "is_empty")]
+    description: &'a str,
+    #[serde(rename = "@causality")]
+    causality: &'static str,
+    #[serde(rename = "@variability")]
+    variability: &'static str,
+    #[serde(rename = "@initial", skip_serializing_if = "Option::is_none")]
+    initial: Option<&'static str>,
+    /// The type element: `<Real>`, `<Integer>`, `<Boolean>` or `<String>`.
+    #[serde(rename = "$value")]
+    ty: TypeEl<'a>,
+}
+
+#[derive(Serialize)]
+enum TypeEl<'a> {
+    Real {
+        #[serde(rename = "@unit", skip_serializing_if = "Option::is_none")]
+        unit: Option<&'a str>,
+        #[serde(rename = "@min", skip_serializing_if = "Option::is_none")]
+        min: Option<Real>,
+        #[serde(rename = "@max", skip_serializing_if = "Option::is_none")]
+        max: Option<Real>,
+        #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
+        start: Option<Real>,
+    },
+    Integer {
+        #[serde(rename = "@min", skip_serializing_if = "Option::is_none")]
+        min: Option<i32>,
+        #[serde(rename = "@max", skip_serializing_if = "Option::is_none")]
+        max: Option<i32>,
+        #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
+        start: Option<i32>,
+    },
+    Boolean {
+        #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
+        start: Option<bool>,
+    },
+    String {
+        #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
+        start: Option<&'a str>,
+    },
+}
+
+/// No `dependencies` attribute: "depends on all knowns", always valid.
+#[derive(Serialize)]
+struct ModelStructure {
+    #[serde(rename = "Outputs", skip_serializing_if = "Option::is_none")]
+    outputs: Option<Unknowns>,
+    #[serde(rename = "InitialUnknowns", skip_serializing_if = "Option::is_none")]
+    initial_unknowns: Option<Unknowns>,
+}
+
+#[derive(Serialize)]
+struct Unknowns {
+    #[serde(rename = "Unknown")]
+    unknowns: Vec<Unknown>,
+}
+
+#[derive(Serialize)]
+struct Unknown {
+    #[serde(rename = "@index")]
+    index: usize,
+}
+
+fn causality_str(c: Causality) -> &'static str {
+    match c {
+        Causality::Parameter => "parameter",
+        Causality::CalculatedParameter => "calculatedParameter",
+        Causality::Input => "input",
+        Causality::Output => "output",
+        Causality::Local => "local",
+    }
+}
+
+fn variability_str(v: Variability) -> &'static str {
+    match v {
+        Variability::Constant => "constant",
+        Variability::Fixed => "fixed",
+        Variability::Tunable => "tunable",
+        Variability::Discrete => "discrete",
+        Variability::Continuous => "continuous",
+    }
+}
+
+fn initial_str(i: Initial) -> &'static str {
+    match i {
+        Initial::Exact => "exact",
+        Initial::Approx => "approx",
+        Initial::Calculated => "calculated",
+    }
+}
+
+fn is_empty(s: &&str) -> bool {
+    s.is_empty()
+}
+
+fn nonzero(x: i32) -> Option<i32> {
+    (x != 0).then_some(x)
+}
+
+fn unknowns(indices: Vec<usize>) -> Option<Unknowns> {
+    (!indices.is_empty()).then(|| Unknowns {
+        unknowns: indices.into_iter().map(|index| Unknown { index }).collect(),
+    })
+}
+
+impl ModelDescription {
+    /// The description of a model, from its [`ModelInfo`].
+    pub fn new(info: &ModelInfo) -> Self {
+        ModelDescription {
+            model_name: info.model_name,
+            model_identifier: info.model_identifier,
+            description: info.description,
+            author: info.author,
+            version: info.version,
+            license: info.license,
+            variables: info.variables.to_vec(),
+            units: info.units.to_vec(),
+            log_categories: info.log_categories.to_vec(),
+            default_experiment: info.default_experiment,
+        }
+    }
+
+    /// 1-based indices (ModelVariables order) of the outputs.
+    pub fn output_indices(&self) -> Vec<usize> {
+        self.variables
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.causality == Causality::Output)
+            .map(|(i, _)| i + 1)
+            .collect()
+    }
+
+    /// 1-based indices of the InitialUnknowns of a Co-Simulation FMU: outputs
+    /// with initial approx/calculated and calculated parameters, in index order.
+    pub fn initial_unknown_indices(&self) -> Vec<usize> {
+        self.variables
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| match v.causality {
+                Causality::Output => {
+                    matches!(effective_initial(v), Some(Initial::Approx) | Some(Initial::Calculated))
+                }
+                Causality::CalculatedParameter => true,
+                _ => false,
+            })
+            .map(|(i, _)| i + 1)
+            .collect()
+    }
+
+    fn schema<'a>(&'a self, guid: &'a str) -> FmiModelDescription<'a> {
+        let de = &self.default_experiment;
+        FmiModelDescription {
+            fmi_version: "2.0",
+            model_name: self.model_name,
+            guid,
+            description: self.description,
+            author: self.author,
+            version: self.version,
+            license: self.license,
+            generation_tool: format!(
+                "fmi2_description {GENERATOR_VERSION} (Rust, generated from the variable table)"
+            ),
+            variable_naming_convention: "flat",
+            number_of_event_indicators: 0,
+            co_simulation: CoSimulation {
+                model_identifier: self.model_identifier,
+                needs_execution_tool: false,
+                can_handle_variable_communication_step_size: true,
+                can_interpolate_inputs: false,
+                max_output_derivative_order: 0,
+                can_run_asynchronuously: false,
+                can_be_instantiated_only_once_per_process: false,
+                can_not_use_memory_management_functions: true,
+                can_get_and_set_fmu_state: true,
+                can_serialize_fmu_state: true,
+                provides_directional_derivative: false,
+            },
+            unit_definitions: (!self.units.is_empty()).then(|| UnitDefinitions {
+                units: self
+                    .units
+                    .iter()
+                    .map(|u| UnitEl {
+                        name: u.name,
+                        base_unit: BaseUnit {
+                            kg: nonzero(u.kg),
+                            m: nonzero(u.m),
+                            s: nonzero(u.s),
+                            rad: nonzero(u.rad),
+                        },
+                    })
+                    .collect(),
+            }),
+            log_categories: (!self.log_categories.is_empty()).then(|| LogCategories {
+                categories: self
+                    .log_categories
+                    .iter()
+                    .map(|(name, description)| Category { name, description })
+                    .collect(),
+            }),
+            default_experiment: DefaultExperimentEl {
+                start_time: Real(de.start_time),
+                stop_time: Real(de.stop_time),
+                tolerance: de.tolerance.map(Real),
+                step_size: Real(de.step_size),
+            },
+            model_variables: ModelVariables {
+                variables: self
+                    .variables
+                    .iter()
+                    .map(|v| ScalarVariable {
+                        name: v.name,
+                        value_reference: v.value_reference,
+                        description: v.description,
+                        causality: causality_str(v.causality),
+                        variability: variability_str(v.variability),
+                        initial: v.initial.map(initial_str),
+                        ty: match v.kind {
+                            Kind::Real { start, min, max, unit } => TypeEl::Real {
+                                unit,
+                                min: min.map(Real),
+                                max: max.map(Real),
+                                start: start.map(Real),
+                            },
+                            Kind::Integer { start, min, max } => TypeEl::Integer { min, max, start },
+                            Kind::Boolean { start } => TypeEl::Boolean { start },
+                            Kind::String { start } => TypeEl::String { start },
+                        },
+                    })
+                    .collect(),
+            },
+            model_structure: ModelStructure {
+                outputs: unknowns(self.output_indices()),
+                initial_unknowns: unknowns(self.initial_unknown_indices()),
+            },
+        }
+    }
+
+    /// The XML with the given GUID string.
+    pub fn render(&self, guid: &str) -> String {
+        let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+        let mut ser = quick_xml::se::Serializer::new(&mut s);
+        ser.indent(' ', 2);
+        self.schema(guid)
+            .serialize(ser)
+            .expect("the schema structs serialize to XML");
+        s.push('\n');
+        s
+    }
+
+    /// UUID v5 (braced) of the XML rendered with [`GUID_PLACEHOLDER`], in
+    /// the namespace of the model identifier.
+    pub fn guid(&self) -> String {
+        let namespace = uuid::Uuid::new_v5(
+            &uuid::Uuid::NAMESPACE_URL,
+            format!("urn:fmi2:{}:modelDescription", self.model_identifier).as_bytes(),
+        );
+        let body = self.render(GUID_PLACEHOLDER);
+        uuid::Uuid::new_v5(&namespace, body.as_bytes()).braced().to_string()
+    }
+
+    /// The complete XML, GUID filled in.
+    pub fn xml(&self) -> String {
+        self.render(&self.guid())
+    }
+}
+
+/// For a model crate's build script: check the table against the FMI 2.0
+/// rules (a violation fails the build, not the importer) and write
+/// `$OUT_DIR/guid.rs`, the expression behind the model's `GUID` constant:
+/// `include!(concat!(env!("OUT_DIR"), "/guid.rs"))`. A `#[used]` static keeps
+/// the GUID's bytes in the binary whatever the optimiser does with the
+/// constant, so that the packager finds exactly this table's GUID in it.
+pub fn build_script_guid(info: &ModelInfo) {
+    let md = ModelDescription::new(info);
+    let problems = check_rules(&md);
+    if !problems.is_empty() {
+        panic!(
+            "the variable table of {} breaks FMI 2.0 rules:\n  {}",
+            info.model_name,
+            problems.join("\n  ")
+        );
+    }
+    let guid = md.guid();
+    assert!(guid.is_ascii());
+    let expr = format!(
+        "{{ #[used] static GUID_IN_BINARY: [u8; {n}] = *b{guid:?}; {guid:?} }}",
+        n = guid.len()
+    );
+    let out = std::path::PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR: run from a build script"));
+    std::fs::write(out.join("guid.rs"), expr).expect("write guid.rs");
+}

@@ -1,0 +1,128 @@
+//! The boundary between the generic FMI 2.0 layer and a model.
+//!
+//! Like Reference-FMUs' `model.c`, a model only fills in values and steps; it
+//! knows nothing about C types, instance states or loggers. The layer knows
+//! nothing about physics: it checks call sequences, pointers, value
+//! references (against the model's table), causality/variability and declared
+//! ranges, and forwards to these traits.
+//!
+//! - [`Model`]: what every FMU provides whatever its interface type: the
+//!   description (table, GUID, log categories) as associated items, start
+//!   values, initialization, get/set, the FMU state (serde).
+//! - [`CoSimulation`]: one communication step.
+//!
+//! Model Exchange is meant to be a third trait next to [`CoSimulation`]
+//! (continuous states, derivatives, event indicators, event update,
+//! directional derivatives), with the layer's common part (values,
+//! initialization, FMU state) unchanged; see the crate documentation.
+
+use fmi2_description::{BaseType, ModelInfo, Variable};
+use serde::{de::DeserializeOwned, Serialize};
+
+/// What a model reports when a call cannot be honoured. The FMI layer logs
+/// the message and returns `fmi2Error` (or `fmi2Discard` for `Discard`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModelError {
+    /// The call is refused; the model state is unchanged.
+    Error(String),
+    /// The step could not be completed; the state is unchanged (fmi2Discard).
+    Discard(String),
+}
+
+impl ModelError {
+    pub fn message(&self) -> &str {
+        match self {
+            ModelError::Error(m) | ModelError::Discard(m) => m,
+        }
+    }
+}
+
+pub type ModelResult<T> = Result<T, ModelError>;
+
+/// What every FMU built from this layer provides.
+///
+/// Value references passed here have been checked by the layer: they exist
+/// with the right base type (through [`Model::lookup`]), the variable may be
+/// set in the instance's state, and the value passes the declaration's check
+/// (`fmi2_description::check_value`: finite, within min/max for parameters).
+/// A model still returns `ModelError` for what only it can judge (a
+/// combination of parameters, an output that cannot be computed).
+///
+/// The model's serde form is the FMU-state payload; deserializing must
+/// validate (e.g. with `#[serde(try_from = ...)]`), because a blob may come
+/// from anywhere.
+pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
+    /// The model description: variables, units, log categories, names.
+    const INFO: &'static ModelInfo;
+    /// GUID of the modelDescription.xml this binary was built with
+    /// (`fmi2_description::xml::build_script_guid`).
+    const GUID: &'static str;
+
+    /// The variable of a base type and value reference (the generated
+    /// `lookup` of the model's declaration: one `match`).
+    fn lookup(base: BaseType, vr: u32) -> Option<&'static Variable> {
+        Self::INFO
+            .variables
+            .iter()
+            .find(|v| v.value_reference == vr && v.kind.base_type() == base)
+    }
+
+    /// A model with every variable at its start value, time 0.
+    fn new() -> Self;
+
+    /// fmi2SetupExperiment (checked by the layer: finite start, stop >= start,
+    /// tolerance finite and > 0 or absent).
+    fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>, tolerance: Option<f64>);
+
+    /// fmi2ExitInitializationMode: validate the parameters, compute the
+    /// initial state from them. On error the model stays uninitialized.
+    fn exit_initialization(&mut self) -> ModelResult<()>;
+
+    /// True once `exit_initialization` succeeded.
+    fn initialized(&self) -> bool;
+
+    /// Current model time.
+    fn time(&self) -> f64;
+
+    /// Reals of `vrs` into `values` (same length). Computed values are
+    /// brought up to date once per call (behind the model's own dirty
+    /// check). The layer refuses any non-finite value the model returns.
+    fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> ModelResult<()>;
+    fn get_integer(&mut self, vr: u32) -> ModelResult<i32>;
+    fn get_boolean(&mut self, vr: u32) -> ModelResult<bool>;
+    fn get_string(&mut self, vr: u32) -> ModelResult<&str> {
+        Err(ModelError::Error(format!("String value reference {vr} cannot be read")))
+    }
+
+    fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()>;
+    fn set_integer(&mut self, vr: u32, value: i32) -> ModelResult<()>;
+    fn set_boolean(&mut self, vr: u32, value: bool) -> ModelResult<()>;
+    fn set_string(&mut self, vr: u32, _value: &str) -> ModelResult<()> {
+        Err(ModelError::Error(format!("String value reference {vr} cannot be set")))
+    }
+
+    /// The complete model as a self-checking blob (the layer's envelope
+    /// around the model's serde form), e.g. for tests and tools; the FMI
+    /// functions use [`crate::serial`] directly.
+    fn serialize_state(&self, out: &mut Vec<u8>) {
+        crate::serial::seal(crate::serial::MODEL_MAGIC, Self::GUID, self, out);
+    }
+
+    /// Restore from [`Model::serialize_state`]'s bytes. On error the model is
+    /// unchanged.
+    fn deserialize_state(&mut self, bytes: &[u8]) -> ModelResult<()> {
+        *self = crate::serial::open_as::<Self>(crate::serial::MODEL_MAGIC, Self::GUID, bytes)
+            .map_err(|e| ModelError::Error(format!("cannot restore the model state: {e}")))?;
+        Ok(())
+    }
+}
+
+/// A Co-Simulation model: one communication step.
+pub trait CoSimulation: Model {
+    /// fmi2DoStep from `self.time()` to `self.time() + step` (the layer has
+    /// checked that `step` is finite and > 0 and the communication point).
+    /// On any error the state must be exactly as before the call;
+    /// `ModelError::Discard` when the step failed but a smaller one may
+    /// succeed (the instance stays usable).
+    fn do_step(&mut self, step: f64) -> ModelResult<()>;
+}

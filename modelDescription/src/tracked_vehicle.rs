@@ -1,0 +1,184 @@
+//! The TrackedVehicle FMU's variables: declared once, here.
+//!
+//! Everything else is generated from this declaration ([`declare_variables!`]):
+//! the value references ([`vr`]), the table the XML, the documentation and the
+//! FMI layer read ([`VARIABLES`], [`lookup`]), the model's structs with their
+//! start values ([`Params`], [`Options`], [`Inputs`], [`Pose`], [`Signals`]),
+//! get/set by value reference ([`Vars`], [`VarsMut`]), the range checks (the
+//! declared min/max) and the serde derives of the FMU state. Names, units and
+//! start values follow docs/model.md (the model contract) and Table 1 of the
+//! paper.
+//!
+//! Adding a parameter: one row below (in `Params` or `Options`), plus its
+//! physics (fmu/src/model/rhs.rs) and, if it needs a check beyond its range,
+//! a line in `TrackedVehicle::validate` (fmu/src/model/mod.rs).
+
+use fmi2_description::{declare_variables, fmi_enum, DefaultExperiment, ModelInfo, Unit};
+
+fmi_enum! {
+    /// Shear factor of eq (4) (`traction_law`).
+    pub enum TractionLaw {
+        /// Janosi–Hanamoto with contact length L = 2l (default).
+        JanosiHanamoto = 0,
+        /// As printed in the paper.
+        AsPrinted = 1,
+    }
+}
+
+fmi_enum! {
+    /// Integration method (`solver`).
+    pub enum SolverKind {
+        /// The paper's fixed-step Bogacki–Shampine ode3 with step h.
+        FixedBs3 = 0,
+        /// The default: converged solution (see the solver docs).
+        Default = 1,
+    }
+}
+
+declare_variables! {
+    /// Sprocket speeds (ω_L, ω_R), held over each communication step.
+    inputs: pub struct Inputs(input, continuous, default) {
+        omega_l: f64 = 0.0 => "omega_L" @ OMEGA_L = 0,
+            "Left sprocket angular speed omega_L, eqs (6)-(7)", unit "rad/s", min -20.0, max 20.0;
+        omega_r: f64 = 0.0 => "omega_R" @ OMEGA_R = 1,
+            "Right sprocket angular speed omega_R, eqs (6), (8)", unit "rad/s", min -20.0, max 20.0;
+    }
+
+    /// The pose and body velocities: the continuous state `[X, Y, psi, u, v, r]`.
+    pose: pub struct Pose(output, continuous, calculated) {
+        x: f64 => "X" @ X = 10, "Global X position of the centre of gravity, eq (14)", unit "m";
+        y: f64 => "Y" @ Y = 11, "Global Y position of the centre of gravity, eq (15)", unit "m";
+        psi: f64 => "psi" @ PSI = 12, "Yaw angle psi, integral of the yaw rate", unit "rad";
+        vx: f64 => "vx" @ VX = 13, "Body-frame longitudinal velocity u, eq (1)", unit "m/s";
+        vy: f64 => "vy" @ VY = 14, "Body-frame lateral velocity v, eq (2)", unit "m/s";
+        yaw_rate: f64 => "yaw_rate" @ YAW_RATE = 15, "Yaw rate r, eq (3)", unit "rad/s";
+    }
+
+    /// Everything the model reports besides the state (from the right-hand
+    /// side at the current state and inputs).
+    signals: pub struct Signals(output, continuous, calculated) {
+        ax: f64 => "ax" @ AX = 16,
+            "Body-frame longitudinal acceleration F_x/m, eq (1) (accelerometer reading)", unit "m/s2";
+        ay: f64 => "ay" @ AY = 17,
+            "Body-frame lateral acceleration F_y/m, eq (2) (accelerometer reading)", unit "m/s2";
+        slip_l: f64 => "slip_L" @ SLIP_L = 18,
+            "Left track slip i_L, eq (6) (sign fixed, driving positive)", unit "1";
+        slip_r: f64 => "slip_R" @ SLIP_R = 19,
+            "Right track slip i_R, eq (6) (sign fixed, driving positive)", unit "1";
+        f_tl: f64 => "F_TL" @ F_TL = 20, "Left tractive force F_T,L, eq (4)", unit "N";
+        f_tr: f64 => "F_TR" @ F_TR = 21, "Right tractive force F_T,R, eq (4)", unit "N";
+        d_s: f64 => "d_s" @ D_S = 22,
+            "Offset of the instantaneous centre of rotation d_s, eqs (11)-(13)", unit "m";
+    }
+
+    /// Physical parameters, Table 1 of the paper.
+    params: pub struct Params(parameter, fixed, exact) {
+        r: f64 = 0.025 => "r" @ R = 100,
+            "Sprocket radius r, eqs (6)-(8), Table 1", unit "m", min 1e-4, max 10.0;
+        a: f64 = 0.0068 => "A" @ A = 101,
+            "Track contact area A (per track), eq (5), Table 1", unit "m2", min 1e-6, max 100.0;
+        c: f64 = 0.6895 => "c" @ C = 102,
+            "Apparent soil cohesion c, eq (5), Table 1 (printed value)", unit "Pa", min 0.0, max 1e7;
+        k: f64 = 0.006 => "k" @ K = 103,
+            "Shear deformation modulus K, eq (4), Table 1", unit "m", min 1e-6, max 10.0;
+        mu_x: f64 = 0.2 => "mu_x" @ MU_X = 104,
+            "Longitudinal resistance coefficient mu_x, eq (9), Table 1", unit "1", min 0.0, max 5.0;
+        mu_y: f64 = 0.55 => "mu_y" @ MU_Y = 105,
+            "Lateral friction coefficient mu_y, eq (10), Table 1", unit "1", min 0.0, max 5.0;
+        b: f64 = 0.0925 => "b" @ B = 106,
+            "Half track width b (centre to track), eqs (3), (7)-(8), Table 1", unit "m", min 1e-3, max 10.0;
+        l: f64 = 0.1425 => "l" @ L = 107,
+            "Half track contact length l, eqs (3), (10)-(13), Table 1", unit "m", min 1e-3, max 10.0;
+        i_z: f64 = 0.0345 => "I" @ I = 108,
+            "Yaw moment of inertia I, eq (3), Table 1", unit "kg.m2", min 1e-6, max 1e7;
+        m: f64 = 1.7 => "m" @ M = 109,
+            "Vehicle mass m, eqs (1)-(2), (5), (9)-(10), Table 1", unit "kg", min 1e-3, max 1e6;
+        phi: f64 = 0.5934 => "phi" @ PHI = 110,
+            "Soil internal friction angle phi, eq (5), Table 1", unit "rad", min 0.0, max 1.5;
+        g: f64 = 9.81 => "g" @ G = 111,
+            "Gravitational acceleration g, eqs (5), (9)-(10)", unit "m/s2", min 0.01, max 100.0;
+        v0: f64 = 0.228 => "V0" @ V0 = 112,
+            "Initial longitudinal velocity u(0), Table 1", unit "m/s", min -10.0, max 10.0;
+        x0: f64 = 0.0 => "X0" @ X0 = 113, "Initial global X position", unit "m", min -1e9, max 1e9;
+        y0: f64 = 0.0 => "Y0" @ Y0 = 114, "Initial global Y position", unit "m", min -1e9, max 1e9;
+        psi0: f64 = 0.0 => "psi0" @ PSI0 = 115, "Initial yaw angle", unit "rad", min -1e3, max 1e3;
+    }
+
+    /// Model and solver options.
+    options: pub struct Options(parameter, fixed, exact) {
+        v_eps: f64 = 0.01 => "v_eps" @ V_EPS = 116,
+            "Speed band standing for zero in the slip denominator (eq 6) and the stiction rule (eq 16)",
+            unit "m/s", min 1e-9, max 1.0;
+        r_eps: f64 = 0.01 => "r_eps" @ R_EPS = 117,
+            "Yaw-rate band standing for zero in the stiction rule of eq (3) (eq 16)",
+            unit "rad/s", min 1e-9, max 1.0;
+        h: f64 = 0.001 => "h" @ H = 118,
+            "Fixed step of solver 0 (the paper's ode3)", unit "s", min 1e-7, max 1.0;
+        rtol: f64 = 1e-6 => "rtol" @ RTOL = 119,
+            "Relative tolerance of the default solver (fmi2SetupExperiment's tolerance overrides it)",
+            unit "1", min 1e-12, max 1e-1;
+        atol: f64 = 1e-9 => "atol" @ ATOL = 120,
+            "Absolute tolerance of the default solver", unit "1", min 1e-15, max 1e-1;
+        h_max: f64 = 0.01 => "h_max" @ H_MAX = 121,
+            "Largest step of the default solver (solver 1); steps below it are set by rtol/atol",
+            unit "s", min 1e-7, max 10.0;
+        traction_law: TractionLaw = TractionLaw::JanosiHanamoto => "traction_law" @ TRACTION_LAW = 200,
+            "Shear factor of eq (4): 0 Janosi-Hanamoto with contact length 2l (default), 1 as printed";
+        solver: SolverKind = SolverKind::Default => "solver" @ SOLVER = 201,
+            "0: the paper's fixed-step Bogacki-Shampine ode3 with step h; 1: the default adaptive solver (converged solution)";
+        coupling: bool = true => "coupling" @ COUPLING = 300,
+            "Eqs (1)-(2) are body-frame accelerations (u' = ax + v r, v' = ay - u r); false drops the coupling terms";
+    }
+}
+
+/// The old name of [`lookup`].
+pub use self::lookup as find;
+
+pub const UNITS: &[Unit] = &[
+    Unit { name: "m", kg: 0, m: 1, s: 0, rad: 0 },
+    Unit { name: "m2", kg: 0, m: 2, s: 0, rad: 0 },
+    Unit { name: "rad", kg: 0, m: 0, s: 0, rad: 1 },
+    Unit { name: "s", kg: 0, m: 0, s: 1, rad: 0 },
+    Unit { name: "kg", kg: 1, m: 0, s: 0, rad: 0 },
+    Unit { name: "kg.m2", kg: 1, m: 2, s: 0, rad: 0 },
+    Unit { name: "m/s", kg: 0, m: 1, s: -1, rad: 0 },
+    Unit { name: "m/s2", kg: 0, m: 1, s: -2, rad: 0 },
+    Unit { name: "rad/s", kg: 0, m: 0, s: -1, rad: 1 },
+    Unit { name: "N", kg: 1, m: 1, s: -2, rad: 0 },
+    Unit { name: "Pa", kg: 1, m: -1, s: -2, rad: 0 },
+    Unit { name: "1", kg: 0, m: 0, s: 0, rad: 0 },
+];
+
+pub const MODEL_NAME: &str = "TrackedVehicle";
+pub const MODEL_IDENTIFIER: &str = "TrackedVehicle";
+pub const LOG_CATEGORIES: &[(&str, &str)] = &[
+    ("logEvents", "Initialization, steps rejected, solver statistics"),
+    ("logStatusWarning", "Warnings"),
+    ("logStatusError", "Errors: illegal call sequences, bad arguments, bad values"),
+    ("logAll", "Every call into the FMU"),
+];
+
+/// Short description of the model (the paper).
+pub const DESCRIPTION: &str = "Tracked-vehicle dynamic model (longitudinal, lateral and yaw, \
+Janosi-Hanamoto traction) of Ruslan et al., 'Development and validation of tracked vehicle \
+dynamic model for model-based path tracking control', eqs (1)-(16) and Table 1";
+
+/// Everything modelDescription.xml is made of.
+pub const INFO: ModelInfo = ModelInfo {
+    model_name: MODEL_NAME,
+    model_identifier: MODEL_IDENTIFIER,
+    description: DESCRIPTION,
+    author: "TrackedVehicle FMU project (model: Ruslan et al.)",
+    version: env!("CARGO_PKG_VERSION"),
+    license: "MIT",
+    variables: VARIABLES,
+    units: UNITS,
+    log_categories: LOG_CATEGORIES,
+    default_experiment: DefaultExperiment {
+        start_time: 0.0,
+        stop_time: 10.0,
+        // The default solver's relative tolerance.
+        tolerance: var::RTOL.real_start(),
+        step_size: 0.01,
+    },
+};
