@@ -5,9 +5,10 @@
 //! trait's associated items, its exports from one macro call) and is the
 //! honest baseline of the C-API benchmarks (the layer's cost with no physics).
 
+use fmi2::model::unknown_value_reference;
 use fmi2::{CoSimulation, Model, ModelError, ModelResult};
 use model_description::feedthrough::{self as decl, Inputs, Outputs, Params, Routing, Vars, VarsMut};
-use model_description::{check_set, BaseType, ModelInfo, Value, Variable};
+use model_description::{BaseType, ModelInfo, Value, Variable};
 use serde::{Deserialize, Serialize};
 
 /// GUID of the modelDescription.xml this binary was built with.
@@ -65,21 +66,11 @@ impl Feedthrough {
         Outputs { y1: a, y2: b, y3: a, y4: b, y5: a, y6: b, y7: a, y8: b, y9: a, y10: b, y11: a, y12: b, y13: a }
     }
 
+    #[inline]
     fn get(&self, base: BaseType, vr: u32, outputs: &Outputs) -> ModelResult<Value> {
         Vars { inputs: &self.inputs, outputs, params: &self.params }
             .get(base, vr)
-            .ok_or_else(|| ModelError::Error(format!("no {base:?} variable has value reference {vr}")))
-    }
-
-    fn set(&mut self, base: BaseType, vr: u32, x: Value) -> ModelResult<()> {
-        let var = decl::lookup(base, vr)
-            .ok_or_else(|| ModelError::Error(format!("no {base:?} variable has value reference {vr}")))?;
-        check_set(var, x).map_err(ModelError::Error)?;
-        let mut outputs = Outputs::default();
-        VarsMut { inputs: &mut self.inputs, outputs: &mut outputs, params: &mut self.params }
-            .set(base, vr, x)
-            .map_err(ModelError::Error)?;
-        Ok(())
+            .ok_or_else(|| unknown_value_reference(base, vr))
     }
 }
 
@@ -115,8 +106,9 @@ impl Model for Feedthrough {
 
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> ModelResult<()> {
         let outputs = self.outputs();
+        let v = Vars { inputs: &self.inputs, outputs: &outputs, params: &self.params };
         for (o, &vr) in values.iter_mut().zip(vrs) {
-            *o = self.get(BaseType::Real, vr, &outputs)?.as_real().unwrap_or(f64::NAN);
+            *o = v.get_real(vr).ok_or_else(|| unknown_value_reference(BaseType::Real, vr))?;
         }
         Ok(())
     }
@@ -129,16 +121,16 @@ impl Model for Feedthrough {
         Ok(self.get(BaseType::Boolean, vr, &Outputs::default())?.as_boolean().unwrap_or(false))
     }
 
-    fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
-        self.set(BaseType::Real, vr, Value::Real(value))
-    }
-
-    fn set_integer(&mut self, vr: u32, value: i32) -> ModelResult<()> {
-        self.set(BaseType::Integer, vr, Value::Integer(value))
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) -> ModelResult<()> {
-        self.set(BaseType::Boolean, vr, Value::Boolean(value))
+    fn store(&mut self, var: &'static Variable, value: Value) -> ModelResult<()> {
+        let mut outputs = Outputs::default();
+        let found = VarsMut { inputs: &mut self.inputs, outputs: &mut outputs, params: &mut self.params }
+            .set(var.kind.base_type(), var.value_reference, value)
+            .map_err(ModelError::Error)?;
+        if found {
+            Ok(())
+        } else {
+            Err(unknown_value_reference(var.kind.base_type(), var.value_reference))
+        }
     }
 }
 

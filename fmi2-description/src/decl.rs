@@ -69,6 +69,10 @@ macro_rules! fmi_enum {
             fn bits(self) -> u64 {
                 self as i32 as u32 as u64
             }
+            #[inline]
+            fn integer(self) -> Option<i32> {
+                Some(self as i32)
+            }
         }
     };
 }
@@ -87,6 +91,10 @@ macro_rules! fmi_enum {
 ///     ...
 /// }
 /// ```
+///
+/// Value references must be unique across base types (FMI allows a Real and
+/// an Integer to share one; these tables do not, so that a lookup is one
+/// switch): a duplicate fails to compile.
 ///
 /// `type` is `f64` (Real), `i32` (Integer), `bool` (Boolean) or an
 /// enumeration declared with [`fmi_enum!`] (Integer, min/max from its
@@ -170,10 +178,15 @@ macro_rules! declare_variables {
         #[allow(dead_code)]
         #[inline]
         pub fn lookup(base: $crate::BaseType, value_reference: u32) -> Option<&'static $crate::Variable> {
-            match (base, value_reference) {
-                $( $( ($crate::declare_variables!(@base $ty), vr::$VR) => Some(&var::$VR), )* )*
+            // One switch on the value reference (jump tables over the dense
+            // ranges), then the base type. Value references are unique across
+            // base types in a declaration (a duplicate does not compile).
+            #[deny(unreachable_patterns)]
+            let v: Option<&'static $crate::Variable> = match value_reference {
+                $( $( vr::$VR => Some(&var::$VR), )* )*
                 _ => None,
-            }
+            };
+            v.filter(|v| v.kind.base_type() == base)
         }
 
         /// The variable of a name.
@@ -230,11 +243,41 @@ macro_rules! declare_variables {
         impl Vars<'_> {
             #[inline]
             pub fn get(&self, base: $crate::BaseType, value_reference: u32) -> Option<$crate::Value> {
-                match (base, value_reference) {
+                let (b, v) = match value_reference {
                     $( $(
-                        ($crate::declare_variables!(@base $ty), vr::$VR) =>
-                            Some($crate::FmiType::to_value(self.$group.$field)),
+                        vr::$VR => (
+                            $crate::declare_variables!(@base $ty),
+                            $crate::FmiType::to_value(self.$group.$field),
+                        ),
                     )* )*
+                    _ => return None,
+                };
+                (b == base).then_some(v)
+            }
+
+            /// A Real by value reference (`None`: no Real has it).
+            #[inline]
+            pub fn get_real(&self, value_reference: u32) -> Option<f64> {
+                match value_reference {
+                    $( $( vr::$VR => $crate::FmiType::real(self.$group.$field), )* )*
+                    _ => None,
+                }
+            }
+
+            /// An Integer by value reference (enumerations included).
+            #[inline]
+            pub fn get_integer(&self, value_reference: u32) -> Option<i32> {
+                match value_reference {
+                    $( $( vr::$VR => $crate::FmiType::integer(self.$group.$field), )* )*
+                    _ => None,
+                }
+            }
+
+            /// A Boolean by value reference.
+            #[inline]
+            pub fn get_boolean(&self, value_reference: u32) -> Option<bool> {
+                match value_reference {
+                    $( $( vr::$VR => $crate::FmiType::boolean(self.$group.$field), )* )*
                     _ => None,
                 }
             }
@@ -258,9 +301,12 @@ macro_rules! declare_variables {
                 value_reference: u32,
                 value: $crate::Value,
             ) -> Result<bool, String> {
-                match (base, value_reference) {
+                match value_reference {
                     $( $(
-                        ($crate::declare_variables!(@base $ty), vr::$VR) => {
+                        vr::$VR => {
+                            if base != $crate::declare_variables!(@base $ty) {
+                                return Ok(false);
+                            }
                             self.$group.$field = $crate::FmiType::from_value(value).ok_or_else(|| {
                                 format!("{} = {:?} is not one of its declared values", $name, value)
                             })?;

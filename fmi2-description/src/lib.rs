@@ -207,6 +207,20 @@ pub trait FmiType: Copy {
     fn from_value(v: Value) -> Option<Self>;
     /// The bit pattern, for exact cache keys (`bits_eq`).
     fn bits(self) -> u64;
+    /// The value if the type is a Real (the typed getters: no `Value`
+    /// round trip, folded at compile time).
+    #[inline]
+    fn real(self) -> Option<f64> {
+        None
+    }
+    #[inline]
+    fn integer(self) -> Option<i32> {
+        None
+    }
+    #[inline]
+    fn boolean(self) -> Option<bool> {
+        None
+    }
 }
 
 impl FmiType for f64 {
@@ -222,6 +236,10 @@ impl FmiType for f64 {
     #[inline]
     fn bits(self) -> u64 {
         self.to_bits()
+    }
+    #[inline]
+    fn real(self) -> Option<f64> {
+        Some(self)
     }
 }
 
@@ -239,6 +257,10 @@ impl FmiType for i32 {
     fn bits(self) -> u64 {
         self as u32 as u64
     }
+    #[inline]
+    fn integer(self) -> Option<i32> {
+        Some(self)
+    }
 }
 
 impl FmiType for bool {
@@ -254,6 +276,10 @@ impl FmiType for bool {
     #[inline]
     fn bits(self) -> u64 {
         self as u64
+    }
+    #[inline]
+    fn boolean(self) -> Option<bool> {
+        Some(self)
     }
 }
 

@@ -381,13 +381,11 @@ impl<M: Model> Instance<M> {
 
     // ---- getters and setters ---------------------------------------------
 
+    #[inline]
     fn lookup(base: BaseType, vr: fmi2ValueReference) -> Res<&'static Variable> {
         M::lookup(base, vr).ok_or_else(|| Fail(format!("unknown value reference {vr}: no {base:?} variable has it")))
     }
 
-    fn lookup_all(base: BaseType, vrs: &[fmi2ValueReference]) -> Res<()> {
-        vrs.iter().try_for_each(|&vr| Self::lookup(base, vr).map(|_| ()))
-    }
 
     /// May `v` be set to `x` in the current state? Causality (standard §4.2.4
     /// footnotes; inputs also before initialization, as their start values),
@@ -409,25 +407,20 @@ impl<M: Model> Instance<M> {
 
     /// Shared body of fmi2Set{Real,Integer,Boolean}: every reference and
     /// value is checked before any is applied.
-    fn set_values<X: CValue>(
-        &mut self,
-        vrs: &[fmi2ValueReference],
-        values: &[X],
-        apply: impl Fn(&mut M, u32, X) -> Result<(), ModelError>,
-    ) -> Res {
+    fn set_values<X: CValue>(&mut self, vrs: &[fmi2ValueReference], values: &[X]) -> Res {
         for (&vr, &x) in vrs.iter().zip(values) {
             let v = Self::lookup(X::BASE, vr)?;
             self.check_set_value(v, x.to_value())?;
         }
         for (&vr, &x) in vrs.iter().zip(values) {
-            apply(&mut self.model, vr, x).map_err(model_fail)?;
+            let v = Self::lookup(X::BASE, vr)?;
+            self.model.store(v, x.to_value()).map_err(model_fail)?;
         }
         Ok(fmi2Status::fmi2OK)
     }
 
     pub fn get_real(&mut self, vrs: &[fmi2ValueReference], out: &mut [fmi2Real]) -> fmi2Status {
         self.api("fmi2GetReal", mask::GET, |i| {
-            Self::lookup_all(BaseType::Real, vrs)?;
             i.model.get_real(vrs, out).map_err(model_fail)?;
             // No non-finite value ever leaves with fmi2OK.
             if let Some(k) = out.iter().position(|x| !x.is_finite()) {
@@ -440,7 +433,6 @@ impl<M: Model> Instance<M> {
 
     pub fn get_integer(&mut self, vrs: &[fmi2ValueReference], out: &mut [fmi2Integer]) -> fmi2Status {
         self.api("fmi2GetInteger", mask::GET, |i| {
-            Self::lookup_all(BaseType::Integer, vrs)?;
             for (o, &vr) in out.iter_mut().zip(vrs) {
                 *o = i.model.get_integer(vr).map_err(model_fail)?;
             }
@@ -450,7 +442,6 @@ impl<M: Model> Instance<M> {
 
     pub fn get_boolean(&mut self, vrs: &[fmi2ValueReference], out: &mut [fmi2Boolean]) -> fmi2Status {
         self.api("fmi2GetBoolean", mask::GET, |i| {
-            Self::lookup_all(BaseType::Boolean, vrs)?;
             for (o, &vr) in out.iter_mut().zip(vrs) {
                 *o = if i.model.get_boolean(vr).map_err(model_fail)? { fmi2True } else { fmi2False };
             }
@@ -462,7 +453,9 @@ impl<M: Model> Instance<M> {
     /// FreeInstance of this instance.
     pub fn get_string(&mut self, vrs: &[fmi2ValueReference], out: &mut [fmi2String]) -> fmi2Status {
         self.api("fmi2GetString", mask::GET, |i| {
-            Self::lookup_all(BaseType::String, vrs)?;
+            for &vr in vrs {
+                Self::lookup(BaseType::String, vr)?;
+            }
             i.strings.clear();
             for &vr in vrs {
                 let s = c_string(i.model.get_string(vr).map_err(model_fail)?);
@@ -476,19 +469,17 @@ impl<M: Model> Instance<M> {
     }
 
     pub fn set_real(&mut self, vrs: &[fmi2ValueReference], values: &[fmi2Real]) -> fmi2Status {
-        self.api("fmi2SetReal", mask::SET, |i| i.set_values(vrs, values, |m, vr, x| m.set_real(vr, x)))
+        self.api("fmi2SetReal", mask::SET, |i| i.set_values(vrs, values))
     }
 
     pub fn set_integer(&mut self, vrs: &[fmi2ValueReference], values: &[fmi2Integer]) -> fmi2Status {
-        self.api("fmi2SetInteger", mask::SET, |i| i.set_values(vrs, values, |m, vr, x| m.set_integer(vr, x)))
+        self.api("fmi2SetInteger", mask::SET, |i| i.set_values(vrs, values))
     }
 
     pub fn set_boolean(&mut self, vrs: &[fmi2ValueReference], values: &[fmi2Boolean]) -> fmi2Status {
         // SAFETY: CBool is repr(transparent) over fmi2Boolean.
         let values = unsafe { std::slice::from_raw_parts(values.as_ptr() as *const CBool, values.len()) };
-        self.api("fmi2SetBoolean", mask::SET, |i| {
-            i.set_values(vrs, values, |m, vr, x| m.set_boolean(vr, x.0 != fmi2False))
-        })
+        self.api("fmi2SetBoolean", mask::SET, |i| i.set_values(vrs, values))
     }
 
     /// `values` are already-checked C strings (None for a NULL entry).

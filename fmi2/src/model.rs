@@ -16,7 +16,7 @@
 //! directional derivatives), with the layer's common part (values,
 //! initialization, FMU state) unchanged; see the crate documentation.
 
-use fmi2_description::{BaseType, ModelInfo, Variable};
+use fmi2_description::{check_set, BaseType, ModelInfo, Value, Variable};
 use serde::{de::DeserializeOwned, Serialize};
 
 /// What a model reports when a call cannot be honoured. The FMI layer logs
@@ -39,12 +39,26 @@ impl ModelError {
 
 pub type ModelResult<T> = Result<T, ModelError>;
 
+/// The error a model's getter returns for a value reference it does not
+/// have with that base type (the generated `Vars::get` returns `None`).
+pub fn unknown_value_reference(base: BaseType, vr: u32) -> ModelError {
+    ModelError::Error(format!("unknown value reference {vr}: no {base:?} variable has it"))
+}
+
 /// What every FMU built from this layer provides.
 ///
-/// Value references passed here have been checked by the layer: they exist
-/// with the right base type (through [`Model::lookup`]), the variable may be
-/// set in the instance's state, and the value passes the declaration's check
-/// (`fmi2_description::check_value`: finite, within min/max for parameters).
+/// Setting: the layer looks the variable up ([`Model::lookup`]), checks that
+/// it may be set in the instance's state and that the value passes the
+/// declaration (`fmi2_description::check_set`: finite, within min/max for
+/// parameters), for every value of the call, and only then calls
+/// [`Model::store`] for each. The provided `set_*` methods are the same
+/// checks for Rust callers.
+///
+/// Getting: the getters receive the importer's value references as they are
+/// and answer [`unknown_value_reference`] for one the model does not have
+/// with that base type (the generated `Vars::get` gives `None`): one lookup
+/// per value, in the model's own dispatch.
+///
 /// A model still returns `ModelError` for what only it can judge (a
 /// combination of parameters, an output that cannot be computed).
 ///
@@ -94,9 +108,26 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
         Err(ModelError::Error(format!("String value reference {vr} cannot be read")))
     }
 
-    fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()>;
-    fn set_integer(&mut self, vr: u32, value: i32) -> ModelResult<()>;
-    fn set_boolean(&mut self, vr: u32, value: bool) -> ModelResult<()>;
+    /// Store a value the layer (or [`Model::set_value`]) has checked
+    /// against the declaration of `var`.
+    fn store(&mut self, var: &'static Variable, value: Value) -> ModelResult<()>;
+
+    /// Look up, check and store: the Rust form of fmi2Set* (without the
+    /// instance-state rules, which belong to the layer).
+    fn set_value(&mut self, base: BaseType, vr: u32, value: Value) -> ModelResult<()> {
+        let var = Self::lookup(base, vr).ok_or_else(|| unknown_value_reference(base, vr))?;
+        check_set(var, value).map_err(ModelError::Error)?;
+        self.store(var, value)
+    }
+    fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
+        self.set_value(BaseType::Real, vr, Value::Real(value))
+    }
+    fn set_integer(&mut self, vr: u32, value: i32) -> ModelResult<()> {
+        self.set_value(BaseType::Integer, vr, Value::Integer(value))
+    }
+    fn set_boolean(&mut self, vr: u32, value: bool) -> ModelResult<()> {
+        self.set_value(BaseType::Boolean, vr, Value::Boolean(value))
+    }
     fn set_string(&mut self, vr: u32, _value: &str) -> ModelResult<()> {
         Err(ModelError::Error(format!("String value reference {vr} cannot be set")))
     }

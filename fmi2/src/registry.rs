@@ -5,70 +5,59 @@
 //! freed memory (FMU states are checked the same way, per instance).
 //!
 //! Lookups take a read lock (instances on different threads do not wait for
-//! each other); fmi2Instantiate and fmi2FreeInstance take the write lock. The
-//! set is keyed by address: a pointer freed and then reused by a new
-//! instance of the same model is, correctly, that live instance.
+//! each other) and a binary search; fmi2Instantiate and fmi2FreeInstance
+//! take the write lock. The set is keyed by address and model type: a
+//! pointer freed and then reused by a new instance of the same model is,
+//! correctly, that live instance.
 //!
 //! Using an instance on two threads at once, or freeing it while another
 //! thread uses it, is outside the standard ("one thread at a time per
 //! instance") and not detected.
 
 use std::any::TypeId;
-use std::collections::HashSet;
-use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::RwLock;
 
-/// A hasher for addresses: a multiplicative mix (the set only ever holds
-/// this library's pointers; no denial-of-service concern).
-#[derive(Default)]
-pub struct AddrHasher(u64);
-
-impl Hasher for AddrHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        }
-    }
-    fn write_usize(&mut self, x: usize) {
-        self.0 = (self.0 ^ x as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    }
-    fn write_u64(&mut self, x: u64) {
-        self.0 = (self.0 ^ x).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    }
-}
-
-type Set = HashSet<(usize, TypeId), BuildHasherDefault<AddrHasher>>;
-
-static LIVE: RwLock<Option<Set>> = RwLock::new(None);
-
-fn key<T: 'static>(p: *const T) -> (usize, TypeId) {
-    (p as usize, TypeId::of::<T>())
-}
+/// Live instances, sorted by address (binary search; a handful of live
+/// instances is the usual case, thousands are fine).
+static LIVE: RwLock<Vec<(usize, TypeId)>> = RwLock::new(Vec::new());
 
 /// Record a new instance.
 pub fn insert<T: 'static>(p: *const T) {
-    let mut g = LIVE.write().unwrap_or_else(|e| e.into_inner());
-    g.get_or_insert_with(Set::default).insert(key(p));
+    let mut v = LIVE.write().unwrap_or_else(|e| e.into_inner());
+    let a = p as usize;
+    let at = v.partition_point(|&(x, _)| x < a);
+    // An address is live at most once (the allocator cannot hand out a live
+    // block twice); replace a stale entry defensively.
+    if v.get(at).is_some_and(|&(x, _)| x == a) {
+        v[at].1 = TypeId::of::<T>();
+    } else {
+        v.insert(at, (a, TypeId::of::<T>()));
+    }
 }
 
 /// Forget an instance; false if it was not live.
 pub fn remove<T: 'static>(p: *const T) -> bool {
-    let mut g = LIVE.write().unwrap_or_else(|e| e.into_inner());
-    g.as_mut().is_some_and(|s| s.remove(&key(p)))
+    let mut v = LIVE.write().unwrap_or_else(|e| e.into_inner());
+    match v.binary_search_by_key(&(p as usize), |&(x, _)| x) {
+        Ok(i) if v[i].1 == TypeId::of::<T>() => {
+            v.remove(i);
+            true
+        }
+        _ => false,
+    }
 }
 
 /// Is `p` a live instance of type `T`?
 #[inline]
 pub fn is_live<T: 'static>(p: *const T) -> bool {
-    let g = LIVE.read().unwrap_or_else(|e| e.into_inner());
-    g.as_ref().is_some_and(|s| s.contains(&key(p)))
+    let v = LIVE.read().unwrap_or_else(|e| e.into_inner());
+    match v.binary_search_by_key(&(p as usize), |&(x, _)| x) {
+        Ok(i) => v[i].1 == TypeId::of::<T>(),
+        Err(_) => false,
+    }
 }
 
 /// Number of live instances of all types (tests).
 pub fn live_count() -> usize {
-    let g = LIVE.read().unwrap_or_else(|e| e.into_inner());
-    g.as_ref().map_or(0, |s| s.len())
+    LIVE.read().unwrap_or_else(|e| e.into_inner()).len()
 }

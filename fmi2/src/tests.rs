@@ -57,18 +57,9 @@ impl Mock {
     fn vars<'a>(&'a self, out: &'a MockOutputs) -> Vars<'a> {
         Vars { inputs: &self.inputs, outputs: out, params: &self.params }
     }
-    fn set(&mut self, base: BaseType, v: u32, x: Value) -> ModelResult<()> {
-        if matches!(x, Value::Real(r) if r.is_nan()) {
-            return Err(ModelError::Error("NaN".into()));
-        }
-        let mut o = MockOutputs::default();
-        let mut w = VarsMut { inputs: &mut self.inputs, outputs: &mut o, params: &mut self.params };
-        w.set(base, v, x).map_err(ModelError::Error)?;
-        Ok(())
-    }
     fn get(&self, base: BaseType, v: u32) -> ModelResult<Value> {
         let out = MockOutputs { x: self.x };
-        self.vars(&out).get(base, v).ok_or_else(|| ModelError::Error(format!("vr {v}")))
+        self.vars(&out).get(base, v).ok_or_else(|| crate::model::unknown_value_reference(base, v))
     }
 }
 
@@ -104,20 +95,18 @@ impl Model for Mock {
         }
         Ok(())
     }
-    fn get_integer(&mut self, _: u32) -> ModelResult<i32> {
-        Ok(7)
+    fn get_integer(&mut self, v: u32) -> ModelResult<i32> {
+        // Always 7, for any Integer variable.
+        self.get(BaseType::Integer, v).map(|_| 7)
     }
     fn get_boolean(&mut self, v: u32) -> ModelResult<bool> {
         Ok(self.get(BaseType::Boolean, v)?.as_boolean().unwrap())
     }
-    fn set_real(&mut self, v: u32, x: f64) -> ModelResult<()> {
-        self.set(BaseType::Real, v, Value::Real(x))
-    }
-    fn set_integer(&mut self, v: u32, x: i32) -> ModelResult<()> {
-        self.set(BaseType::Integer, v, Value::Integer(x))
-    }
-    fn set_boolean(&mut self, v: u32, x: bool) -> ModelResult<()> {
-        self.set(BaseType::Boolean, v, Value::Boolean(x))
+    fn store(&mut self, var: &'static fmi2_description::Variable, x: Value) -> ModelResult<()> {
+        let mut o = MockOutputs::default();
+        let mut w = VarsMut { inputs: &mut self.inputs, outputs: &mut o, params: &mut self.params };
+        w.set(var.kind.base_type(), var.value_reference, x).map_err(ModelError::Error)?;
+        Ok(())
     }
 }
 

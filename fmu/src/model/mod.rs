@@ -27,8 +27,9 @@ pub mod solver;
 pub use params::{Inputs, Options, Params, Pose, Signals, SolverKind, TractionLaw};
 pub use solver::{SolverMemory, Stats};
 
+use fmi2::model::unknown_value_reference;
 use fmi2::{CoSimulation, Model, ModelError, ModelResult};
-use model_description::{self as md, check_set, BaseType, ModelInfo, Value, Variable, Vars, VarsMut};
+use model_description::{self as md, BaseType, ModelInfo, Value, Variable, Vars, VarsMut};
 use serde::{Deserialize, Serialize};
 
 /// Continuous state `[X, Y, psi, u, v, r]`.
@@ -387,19 +388,11 @@ impl TrackedVehicle {
         Ok(())
     }
 
-    fn set(&mut self, base: BaseType, vr: u32, x: Value) -> ModelResult<()> {
-        let var = md::lookup(base, vr)
-            .ok_or_else(|| ModelError::Error(format!("no {base:?} variable has value reference {vr}")))?;
-        check_set(var, x).map_err(ModelError::Error)?;
-        self.set_unchecked(base, vr, x).map_err(ModelError::Error)?;
-        Ok(())
-    }
-
     fn get_other(&self, base: BaseType, vr: u32) -> ModelResult<Value> {
         let (pose, signals) = (Pose::default(), Signals::default());
         let inputs = self.inputs();
         let v = Vars { inputs: &inputs, pose: &pose, signals: &signals, params: &self.params, options: &self.options };
-        v.get(base, vr).ok_or_else(|| ModelError::Error(format!("no {base:?} variable has value reference {vr}")))
+        v.get(base, vr).ok_or_else(|| unknown_value_reference(base, vr))
     }
 }
 
@@ -446,10 +439,7 @@ impl Model for TrackedVehicle {
         let inputs = self.inputs();
         let v = Vars { inputs: &inputs, pose: &pose, signals: &signals, params: &self.params, options: &self.options };
         for (o, &r) in out.iter_mut().zip(vrs) {
-            *o = v
-                .get(BaseType::Real, r)
-                .and_then(Value::as_real)
-                .ok_or_else(|| ModelError::Error(format!("no Real variable has value reference {r}")))?;
+            *o = v.get_real(r).ok_or_else(|| unknown_value_reference(BaseType::Real, r))?;
         }
         if let Err(e) = signals_ok {
             if let Some(k) = out.iter().position(|x| x.is_nan()) {
@@ -463,25 +453,21 @@ impl Model for TrackedVehicle {
     fn get_integer(&mut self, vr: u32) -> ModelResult<i32> {
         self.get_other(BaseType::Integer, vr)?
             .as_integer()
-            .ok_or_else(|| ModelError::Error(format!("value reference {vr} is not an Integer")))
+            .ok_or_else(|| unknown_value_reference(BaseType::Integer, vr))
     }
 
     fn get_boolean(&mut self, vr: u32) -> ModelResult<bool> {
         self.get_other(BaseType::Boolean, vr)?
             .as_boolean()
-            .ok_or_else(|| ModelError::Error(format!("value reference {vr} is not a Boolean")))
+            .ok_or_else(|| unknown_value_reference(BaseType::Boolean, vr))
     }
 
-    fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
-        self.set(BaseType::Real, vr, Value::Real(value))
-    }
-
-    fn set_integer(&mut self, vr: u32, value: i32) -> ModelResult<()> {
-        self.set(BaseType::Integer, vr, Value::Integer(value))
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) -> ModelResult<()> {
-        self.set(BaseType::Boolean, vr, Value::Boolean(value))
+    fn store(&mut self, var: &'static Variable, value: Value) -> ModelResult<()> {
+        match self.set_unchecked(var.kind.base_type(), var.value_reference, value) {
+            Ok(true) => Ok(()),
+            Ok(false) => Err(unknown_value_reference(var.kind.base_type(), var.value_reference)),
+            Err(e) => Err(ModelError::Error(e)),
+        }
     }
 }
 
