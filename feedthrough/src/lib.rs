@@ -16,7 +16,7 @@ pub const GUID: &str = include!(concat!(env!("OUT_DIR"), "/guid.rs"));
 
 /// The model: inputs, parameters, time.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(try_from = "Saved", into = "Saved")]
+#[serde(from = "Saved", into = "Saved")]
 pub struct Feedthrough {
     pub inputs: Inputs,
     pub params: Params,
@@ -38,15 +38,9 @@ impl From<Feedthrough> for Saved {
     }
 }
 
-impl TryFrom<Saved> for Feedthrough {
-    type Error = String;
-    fn try_from(s: Saved) -> Result<Self, String> {
-        s.inputs.check()?;
-        s.params.check()?;
-        if !s.time.is_finite() {
-            return Err(format!("time = {} is not finite", s.time));
-        }
-        Ok(Feedthrough { inputs: s.inputs, params: s.params, time: s.time, initialized: s.initialized })
+impl From<Saved> for Feedthrough {
+    fn from(s: Saved) -> Self {
+        Feedthrough { inputs: s.inputs, params: s.params, time: s.time, initialized: s.initialized }
     }
 }
 
@@ -98,6 +92,15 @@ impl Model for Feedthrough {
 
     fn initialized(&self) -> bool {
         self.initialized
+    }
+
+    fn check_restored(&self) -> ModelResult<()> {
+        self.inputs.check().map_err(ModelError::Error)?;
+        self.params.check().map_err(ModelError::Error)?;
+        if !self.time.is_finite() {
+            return Err(ModelError::Error(format!("time = {} is not finite", self.time)));
+        }
+        Ok(())
     }
 
     fn time(&self) -> f64 {

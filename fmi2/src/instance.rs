@@ -608,6 +608,9 @@ impl<M: Model> Instance<M> {
                 return fail("FMUstate is NULL");
             }
             let (state, setup, model) = serial::decode_instance::<M>(M::GUID, bytes, M::initialized).map_err(Fail)?;
+            model
+                .check_restored()
+                .map_err(|e| Fail(format!("serialized FMU state is not valid: {}", e.message())))?;
             if (*slot).is_null() {
                 store_new(&mut i.fmu_states, slot, Snapshot { magic: SNAPSHOT_MAGIC, model, state, setup });
             } else {

@@ -62,9 +62,10 @@ pub fn unknown_value_reference(base: BaseType, vr: u32) -> ModelError {
 /// A model still returns `ModelError` for what only it can judge (a
 /// combination of parameters, an output that cannot be computed).
 ///
-/// The model's serde form is the FMU-state payload; deserializing must
-/// validate (e.g. with `#[serde(try_from = ...)]`), because a blob may come
-/// from anywhere.
+/// The model's serde form is the FMU-state payload. A blob may come from
+/// anywhere: after deserializing, the layer calls [`Model::check_restored`]
+/// before the model is used (serde's own errors carry no message through
+/// postcard, so the checks with messages belong there).
 pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
     /// The model description: variables, units, log categories, names.
     const INFO: &'static ModelInfo;
@@ -132,6 +133,13 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
         Err(ModelError::Error(format!("String value reference {vr} cannot be set")))
     }
 
+    /// Check a model just deserialized from an FMU state: every value
+    /// against its declaration, whatever only the model knows. The message
+    /// names what is wrong.
+    fn check_restored(&self) -> ModelResult<()> {
+        Ok(())
+    }
+
     /// The complete model as a self-checking blob (the layer's envelope
     /// around the model's serde form), e.g. for tests and tools; the FMI
     /// functions use [`crate::serial`] directly.
@@ -142,8 +150,11 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
     /// Restore from [`Model::serialize_state`]'s bytes. On error the model is
     /// unchanged.
     fn deserialize_state(&mut self, bytes: &[u8]) -> ModelResult<()> {
-        *self = crate::serial::open_as::<Self>(crate::serial::MODEL_MAGIC, Self::GUID, bytes)
+        let m = crate::serial::open_as::<Self>(crate::serial::MODEL_MAGIC, Self::GUID, bytes)
             .map_err(|e| ModelError::Error(format!("cannot restore the model state: {e}")))?;
+        m.check_restored()
+            .map_err(|e| ModelError::Error(format!("cannot restore the model state: {}", e.message())))?;
+        *self = m;
         Ok(())
     }
 }

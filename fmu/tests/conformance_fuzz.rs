@@ -12,9 +12,18 @@
 //!   negative or non-finite step must return fmi2Error — and, with logging on,
 //!   log a message with status fmi2Error (for a wrong state: "Illegal call
 //!   sequence");
-//! - `Any`: what the standard leaves to the FMU (out-of-range values, NaN
-//!   inputs, unsupported optional functions, calls after an error): any status
-//!   except Fatal/Pending, and no crash.
+//! - `Any`: what the standard leaves to the FMU (unsupported optional
+//!   functions, calls after an error, ...): any status except Fatal/Pending,
+//!   and no crash.
+//!
+//! Where the standard leaves a choice, the FMU's documented policy is
+//! required as well (crate `fmi2`, "Decisions"): a parameter outside its
+//! declared min/max and any non-finite Real are fmi2Error when set, an input
+//! outside its min/max is accepted; fmi2DoStep is accepted in StepFailed
+//! (retry after a discard) and a discard leaves every output bitwise as it
+//! was, with fmi2LastSuccessfulTime at the start of the failed step; no
+//! fmi2GetReal returns a non-finite value with fmi2OK; a serialized state with
+//! any byte changed, or bytes added, is refused.
 //!
 //! After fmi2Error the model is in state `Error` (the standard only allows
 //! Reset/Free/Get/FMU-state calls then). Every case ends with fmi2Reset, which
@@ -39,6 +48,7 @@ static CASES: AtomicUsize = AtomicUsize::new(0);
 /// Calls by predicted outcome: [Ok, Err, Any], and DoSteps that advanced time.
 static BY_EXPECT: [AtomicUsize; 3] = [AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0)];
 static STEPS_DONE: AtomicUsize = AtomicUsize::new(0);
+static DISCARDS: AtomicUsize = AtomicUsize::new(0);
 static ILLEGAL: AtomicUsize = AtomicUsize::new(0);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,6 +112,9 @@ enum Blob {
 enum Op {
     /// The next step of a normal simulation from the current state.
     Progress,
+    /// Before initialization: solver 0 with h = 1e-7 s, so that a DoStep of
+    /// 10 s is more internal steps than a call accepts: a discard, at once.
+    ArmDiscard,
     SetDebugLogging { on: bool, cats: Vec<u8>, null_with_n: bool },
     SetupExperiment { tol: Option<f64>, start: f64, stop: Option<f64> },
     EnterInit,
@@ -163,6 +176,7 @@ fn vrs() -> impl Strategy<Value = Vrs> {
 fn step_size() -> impl Strategy<Value = f64> {
     prop_oneof![
         6 => prop_oneof![Just(0.001), Just(0.01), Just(0.05), Just(0.1), Just(0.25), Just(1.0), Just(1e-9), Just(1e-6)],
+        1 => Just(10.0),
         3 => 1e-4f64..2.0,
         1 => Just(0.0),
         1 => Just(-0.0),
@@ -178,6 +192,7 @@ fn op() -> impl Strategy<Value = Op> {
     let slot = 0usize..3;
     prop_oneof![
         60 => Just(Op::Progress),
+        2 => Just(Op::ArmDiscard),
         2 => (any::<bool>(), prop::collection::vec(0u8..6, 0..3), prop::bool::weighted(0.2))
             .prop_map(|(on, cats, null_with_n)| Op::SetDebugLogging { on, cats, null_with_n }),
         2 => (prop::option::of(prop_oneof![Just(1e-6), Just(1e-4), Just(-1.0), Just(f64::NAN), Just(0.0)]),
@@ -273,12 +288,24 @@ fn vr_array(v: &Vrs, ty: BaseType) -> VrArray {
     VrArray { refs, null, n, all_known, vars }
 }
 
-fn in_range(var: &model_description::Variable, x: f64) -> bool {
+/// The FMU's set-time check of a Real (its documented policy): finite, and
+/// for parameters within the declared min/max.
+fn real_accepted(var: &model_description::Variable, x: f64) -> bool {
     match var.kind {
         Kind::Real { min, max, .. } => {
-            x.is_finite() && min.map_or(true, |m| x >= m) && max.map_or(true, |m| x <= m)
+            x.is_finite()
+                && (var.causality != Causality::Parameter
+                    || (min.map_or(true, |m| x >= m) && max.map_or(true, |m| x <= m)))
         }
         _ => false,
+    }
+}
+
+/// The same for an Integer parameter.
+fn integer_accepted(var: &model_description::Variable, x: i32) -> bool {
+    match var.kind {
+        Kind::Integer { min, max, .. } => min.map_or(true, |m| x >= m) && max.map_or(true, |m| x <= m),
+        _ => true,
     }
 }
 
@@ -290,6 +317,8 @@ struct Snapshot {
     dirty: bool,
     /// Not a state of this FMU as predicted (accepted corrupted blob).
     tainted: bool,
+    /// Taken while armed for a discard (see Op::ArmDiscard).
+    armed: bool,
 }
 
 #[derive(Default)]
@@ -312,6 +341,8 @@ struct Runner {
     params_changed: bool,
     /// A DoStep promised noSetFMUStatePriorToCurrentPoint.
     promised: bool,
+    /// Solver 0 at h = 1e-7 s is known to be set (Op::ArmDiscard).
+    armed: bool,
     /// Debug logging is known to be on for all categories.
     logging: bool,
     /// fmi2SetupExperiment succeeded since Instantiate/Reset (the standard
@@ -346,6 +377,7 @@ impl Runner {
             insane: false,
             params_changed: false,
             promised: false,
+            armed: false,
             logging: true,
             setup: false,
             slots: (0..3).map(|_| Slot::default()).collect(),
@@ -355,6 +387,17 @@ impl Runner {
 
     fn c(&self) -> fmi2Component {
         self.inst.c
+    }
+
+    /// Every output if fmi2GetReal gives them (not counted as a call of the
+    /// sequence). An error moves the predicted state to Error as any error.
+    fn try_get_reals(&mut self, vrs: &[u32]) -> Option<Vec<f64>> {
+        let mut out = vec![0.0; vrs.len()];
+        let s = unsafe { fmi2GetReal(self.inst.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        if s == ERROR && self.st != Unknown {
+            self.st = Error;
+        }
+        (s == OK).then_some(out)
     }
 
     /// Apply the outcome of a call: check its status, its log, and move the
@@ -415,10 +458,27 @@ impl Runner {
                         Instantiated if !self.setup => Op::SetupExperiment { tol: None, start: 0.0, stop: None },
                         Instantiated => Op::EnterInit,
                         InitMode => Op::ExitInit,
+                        StepComplete if self.armed => Op::DoStep { cp: Cp::Exact, h: 10.0, no_prior: false },
                         StepComplete => Op::DoStep { cp: Cp::Exact, h: 0.05, no_prior: false },
+                        // After a discard: retry with a smaller step (the superset).
+                        StepFailed => Op::DoStep { cp: Cp::Exact, h: 1e-4, no_prior: false },
                         _ => Op::Reset,
                     };
                     return self.run(&next);
+                }
+                Op::ArmDiscard => {
+                    if !matches!(self.st, Instantiated | InitMode) {
+                        return Ok(());
+                    }
+                    let solver = 0i32;
+                    let h = 1e-7f64;
+                    let s1 = fmi2SetInteger(c, &vr::SOLVER, 1, &solver);
+                    let ok1 = self.outcome(s1, Expect::Ok, false, "fmi2SetInteger(solver = 0)")?;
+                    let s2 = fmi2SetReal(c, &vr::H, 1, &h);
+                    let ok2 = self.outcome(s2, Expect::Ok, false, "fmi2SetReal(h = 1e-7)")?;
+                    self.params_changed = true;
+                    self.dirty = true;
+                    self.armed = ok1 && ok2;
                 }
                 Op::SetDebugLogging { on, cats, null_with_n } => {
                     let names: Vec<CString> = cats
@@ -513,6 +573,7 @@ impl Runner {
                         self.promised = false;
                         self.setup = false;
                         self.params_changed = false;
+                        self.armed = false;
                         // Whether Reset keeps the debug-logging setting is not specified.
                         self.logging = false;
                     }
@@ -565,18 +626,20 @@ impl Runner {
                             (s, vec![])
                         }
                     };
-                    let was = self.st;
                     let ok = self.outcome(s, e, illegal, &what)?;
-                    if ok && !self.insane && !self.dirty && matches!(was, StepComplete | Terminated) {
-                        prop_assert!(reals.iter().all(|x| x.is_finite()), "{what}: non-finite value {reals:?}");
+                    // No non-finite value with fmi2OK, in any state (FMU policy).
+                    if ok && !a.null {
+                        prop_assert!(reals.iter().all(|x| x.is_finite()), "{what}: non-finite value {reals:?} with {s}");
                     }
                 }
                 Op::SetReal { vrs, vals } => {
                     let a = vr_array(vrs, BaseType::Real);
                     let v: Vec<f64> = (0..a.n).map(|i| vals[i % vals.len()]).collect();
                     let (e, illegal) = self.set_expect(&a);
-                    let e = if e == Expect::Ok && !a.vars.iter().zip(&v).all(|(var, &x)| in_range(var, x)) {
-                        Expect::Any
+                    // A value the declaration refuses makes the whole call an
+                    // error, once the call is otherwise legal (FMU policy).
+                    let e = if e != Expect::Err && !illegal && !a.vars.iter().zip(&v).all(|(var, &x)| real_accepted(var, x)) {
+                        Expect::Err
                     } else {
                         e
                     };
@@ -587,6 +650,9 @@ impl Runner {
                         self.params_changed = true;
                     }
                     let ok = self.outcome(s, e, illegal, &what)?;
+                    if ok && a.vars.iter().any(|v| v.causality == Causality::Parameter) {
+                        self.armed = false;
+                    }
                     if ok && a.n > 0 {
                         self.dirty = true;
                         if v.iter().any(|x| !x.is_finite() || x.abs() > 1e6) {
@@ -599,8 +665,19 @@ impl Runner {
                     let a = vr_array(vrs, ty);
                     let v: Vec<i32> = (0..a.n).map(|i| vals[i % vals.len()]).collect();
                     let (e, illegal) = self.set_expect(&a);
-                    // Integer values outside min/max, booleans other than 0/1: the FMU's choice.
-                    let e = if e == Expect::Ok && v.iter().any(|&x| x != 0 && x != 1) { Expect::Any } else { e };
+                    // Integer parameters outside min/max: an error (FMU policy);
+                    // booleans other than 0/1: the FMU's choice.
+                    let e = if ty == BaseType::Integer
+                        && e != Expect::Err
+                        && !illegal
+                        && !a.vars.iter().zip(&v).all(|(var, &x)| integer_accepted(var, x))
+                    {
+                        Expect::Err
+                    } else if e == Expect::Ok && v.iter().any(|&x| x != 0 && x != 1) {
+                        Expect::Any
+                    } else {
+                        e
+                    };
                     let p = if a.null { std::ptr::null() } else { v.as_ptr() };
                     let s = if ty == BaseType::Integer {
                         fmi2SetInteger(c, a.ptr(), a.n, p)
@@ -611,7 +688,11 @@ impl Runner {
                     if a.vars.iter().any(|v| v.causality == Causality::Parameter) {
                         self.params_changed = true;
                     }
-                    if self.outcome(s, e, illegal, &what)? && a.n > 0 {
+                    let ok = self.outcome(s, e, illegal, &what)?;
+                    if ok && a.vars.iter().any(|v| v.causality == Causality::Parameter) {
+                        self.armed = false;
+                    }
+                    if ok && a.n > 0 {
                         self.dirty = true;
                     }
                 }
@@ -624,7 +705,8 @@ impl Runner {
                     self.outcome(s, e, illegal, &format!("fmi2SetString({:?})", &a.refs[..a.refs.len().min(4)]))?;
                 }
                 Op::DoStep { cp, h, no_prior } => {
-                    let (mut e, illegal) = self.legal(&[StepComplete]);
+                    // StepFailed: the documented superset (retry after a discard).
+                    let (mut e, illegal) = self.legal(&[StepComplete, StepFailed]);
                     let t = match cp {
                         Cp::Exact => self.t,
                         Cp::Off(d) => self.t + d,
@@ -638,22 +720,53 @@ impl Runner {
                             e = Expect::Any;
                         }
                     }
-                    // Bound the simulated time of a case (CI budget).
+                    // Bound the simulated time of a case (CI budget); an armed
+                    // 10-s step is discarded at once (more than 5e7 steps).
                     let budget = if self.params_changed { 0.05 } else { 30.0 };
-                    if e != Expect::Err && h.is_finite() && *h > 0.0 && self.t + h > budget {
+                    let instant_discard = self.armed && *h >= 10.0 && h.is_finite();
+                    if *h >= 10.0 && !instant_discard {
+                        return Ok(());
+                    }
+                    if e != Expect::Err && h.is_finite() && *h > 0.0 && self.t + h > budget && !instant_discard {
+                        return Ok(());
+                    }
+                    let was = self.st;
+                    let stepping = matches!(was, StepComplete | StepFailed);
+                    let outs = output_vrs();
+                    let before = if stepping { self.try_get_reals(&outs) } else { None };
+                    if stepping && before.is_none() {
+                        // Outputs not readable (an error now): no step to check.
+                        self.inst.env.take();
                         return Ok(());
                     }
                     let s = fmi2DoStep(c, t, *h, *no_prior as i32);
-                    let was = self.st;
                     let what = format!("fmi2DoStep({t}, {h}, {no_prior})");
-                    if s == DISCARD && was == StepComplete && e != Expect::Err {
+                    if s == DISCARD && stepping && e != Expect::Err {
                         CALLS.fetch_add(1, Ordering::Relaxed);
+                        DISCARDS.fetch_add(1, Ordering::Relaxed);
                         self.trace.push(format!("{what} -> Discard"));
-                        self.inst.env.take();
+                        let log = self.inst.env.take();
+                        if self.logging {
+                            prop_assert!(
+                                log.iter().any(|m| m.status == DISCARD && m.category == "logStatusWarning"),
+                                "{what} returned fmi2Discard without a warning: {log:?}"
+                            );
+                        }
                         self.st = StepFailed;
+                        // The instance stays where it was (FMU policy).
+                        let after = self.try_get_reals(&outs);
+                        if let (Some(b), Some(a)) = (&before, &after) {
+                            let same = b.iter().zip(a).all(|(x, y)| x.to_bits() == y.to_bits());
+                            prop_assert!(same, "{what}: outputs changed by a discarded step: {b:?} -> {a:?}");
+                        }
+                        let mut lst = f64::NAN;
+                        prop_assert_eq!(fmi2GetRealStatus(c, LAST_SUCCESSFUL_TIME, &mut lst), OK);
+                        prop_assert_eq!(lst, self.t, "fmi2LastSuccessfulTime after a discard");
+                        self.inst.env.take();
                         return Ok(());
                     }
-                    if self.outcome(s, e, illegal, &what)? && was == StepComplete {
+                    if self.outcome(s, e, illegal, &what)? && stepping {
+                        self.st = StepComplete;
                         self.t += h;
                         self.promised |= *no_prior;
                         STEPS_DONE.fetch_add(1, Ordering::Relaxed);
@@ -692,7 +805,12 @@ impl Runner {
                     let s2 = if s == DISCARD { OK } else { s };
                     let was = self.st;
                     let what = format!("fmi2Get{}Status({kind}, null={null}) -> {s}", ["", "Real", "Integer", "Boolean", "String"][(*which).min(4) as usize]);
-                    if self.outcome(s2, e, illegal, &what)? && s == OK && *which == 1 && *kind == LAST_SUCCESSFUL_TIME && was == StepComplete {
+                    if self.outcome(s2, e, illegal, &what)?
+                        && s == OK
+                        && *which == 1
+                        && *kind == LAST_SUCCESSFUL_TIME
+                        && matches!(was, StepComplete | StepFailed)
+                    {
                         prop_assert_eq!(real_v, self.t, "fmi2LastSuccessfulTime");
                     }
                 }
@@ -704,7 +822,7 @@ impl Runner {
                     let sl = &mut self.slots[*slot];
                     let p: *mut fmi2FMUstate = if *null { std::ptr::null_mut() } else { &mut sl.ptr };
                     let s = fmi2GetFMUstate(c, p);
-                    let snap = Snapshot { st: self.st, t: self.t, dirty: self.dirty, tainted: self.insane };
+                    let snap = Snapshot { st: self.st, t: self.t, dirty: self.dirty, tainted: self.insane, armed: self.armed };
                     let ok = self.outcome(s, e, illegal, &format!("fmi2GetFMUstate(slot {slot}, null={null})"))?;
                     let sl = &mut self.slots[*slot];
                     if ok && !*null {
@@ -737,13 +855,18 @@ impl Runner {
                                 self.t = sn.t;
                                 self.dirty = sn.dirty;
                                 self.params_changed |= sn.dirty;
+                                self.armed = sn.armed;
                             }
                             Some(sn) => {
                                 self.st = Unknown;
                                 self.insane |= sn.tainted;
                                 self.params_changed |= sn.dirty;
+                                self.armed = false;
                             }
-                            None => self.st = Unknown,
+                            None => {
+                                self.st = Unknown;
+                                self.armed = false;
+                            }
                         }
                     }
                 }
@@ -801,7 +924,7 @@ impl Runner {
                         let s = fmi2DeSerializeFMUstate(c, junk.as_ptr() as *const c_char, junk.len(), &mut out);
                         self.outcome(s, e, illegal, "fmi2DeSerializeFMUstate(junk)")?;
                         if !out.is_null() {
-                            self.replace_slot(*slot, out, Snapshot { st: Unknown, t: 0.0, dirty: true, tainted: true });
+                            self.replace_slot(*slot, out, Snapshot { st: Unknown, t: 0.0, dirty: true, tainted: true, armed: false });
                         }
                         return Ok(());
                     };
@@ -816,11 +939,13 @@ impl Runner {
                                 e = Expect::Err;
                             }
                         }
+                        // Bytes added or one byte changed: refused (the envelope's
+                        // length and checksum; FMU policy).
                         Blob::Extended(k) => {
                             data.extend(std::iter::repeat(0xa5).take(*k));
                             tainted = true;
                             if e == Expect::Ok {
-                                e = Expect::Any;
+                                e = Expect::Err;
                             }
                         }
                         Blob::Corrupted(i, x) => {
@@ -828,7 +953,7 @@ impl Runner {
                             data[i] ^= x;
                             tainted = true;
                             if e == Expect::Ok {
-                                e = Expect::Any;
+                                e = Expect::Err;
                             }
                         }
                         Blob::Empty => {
@@ -1028,14 +1153,15 @@ fn random_call_sequences_follow_the_standard() {
     });
     let l = |a: &AtomicUsize| a.load(Ordering::Relaxed);
     println!(
-        "conformance_fuzz: {} cases (incl. shrinking), {} FMI calls: {} required OK, {} required Error ({} illegal call sequences), {} left to the FMU; {} successful DoSteps",
+        "conformance_fuzz: {} cases (incl. shrinking), {} FMI calls: {} required OK, {} required Error ({} illegal call sequences), {} left to the FMU; {} successful DoSteps, {} discarded",
         l(&CASES),
         l(&CALLS),
         l(&BY_EXPECT[0]),
         l(&BY_EXPECT[1]),
         l(&ILLEGAL),
         l(&BY_EXPECT[2]),
-        l(&STEPS_DONE)
+        l(&STEPS_DONE),
+        l(&DISCARDS)
     );
     if let Err(e) = result {
         panic!("{e}");

@@ -11,5 +11,5 @@ export RUSTDOCFLAGS="-Zsanitizer=address"
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 start=$(date +%s)
 cargo +nightly test -p tracked_vehicle --target "$TARGET" --target-dir target/asan \
-    --test conformance_fuzz --test conformance_ffi -- --test-threads=2
+    --test conformance_fuzz --test conformance_ffi --test conformance_policy -- --test-threads=2
 echo "asan: clean ($(( $(date +%s) - start )) s)"

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Memcheck the native FMU code: the Rust conformance tests call the exported
 # FMI 2.0 C functions (fuzzed call sequences, instantiate/free cycles, state
-# blobs) in a small test binary, run here under valgrind. Zero errors and no
+# blobs, the policy cases: stale instance pointers, discards, edited state
+# blobs) in small test binaries, run here under valgrind. Zero errors and no
 # definite/indirect leaks, or exit 1.
 #
 # Usage: tests/sanitize/valgrind.sh            (CI size)
@@ -12,7 +13,7 @@ command -v valgrind >/dev/null || { echo "valgrind not installed (apt-get instal
 CARGO=${CARGO:-cargo}
 export TV_FUZZ_CASES=${TV_FUZZ_CASES:-40}
 export TV_CYCLES=${TV_CYCLES:-200}
-bins=$($CARGO test --locked -p tracked_vehicle --test conformance_fuzz --test conformance_ffi --no-run \
+bins=$($CARGO test --locked -p tracked_vehicle --test conformance_fuzz --test conformance_ffi --test conformance_policy --no-run \
         --message-format=json 2>/dev/null |
        sed -n 's/.*"executable":"\([^"]*\)".*/\1/p')
 [ -n "$bins" ] || { echo "could not build the conformance test binaries" >&2; exit 1; }

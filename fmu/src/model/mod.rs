@@ -67,7 +67,7 @@ struct SignalCache {
 /// FMI getters and `do_step` are keyed by the values, so writing a field
 /// directly is safe too (it is then validated at the next step or read).
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(into = "Saved", try_from = "Saved")]
+#[serde(into = "Saved", from = "Saved")]
 pub struct TrackedVehicle {
     pub params: Params,
     pub options: Options,
@@ -128,28 +128,9 @@ impl From<TrackedVehicle> for Saved {
     }
 }
 
-impl TryFrom<Saved> for TrackedVehicle {
-    type Error = String;
-
-    /// A restored model is checked like a set one: every value against its
-    /// declaration, the state finite, and an initialized model's parameters
-    /// as exit_initialization checks them.
-    fn try_from(s: Saved) -> Result<Self, String> {
-        s.params.check()?;
-        s.options.check()?;
-        s.inputs.check()?;
-        if let Some(i) = s.state.iter().position(|x| !x.is_finite()) {
-            return Err(format!("state component {i} = {} is not finite", s.state[i]));
-        }
-        if !s.time.is_finite() {
-            return Err(format!("time = {} is not finite", s.time));
-        }
-        if !(s.h_last.is_finite() && s.h_last >= 0.0) {
-            return Err(format!("the solver's last step {} is not finite and >= 0", s.h_last));
-        }
-        if s.initialized {
-            TrackedVehicle::validate(&s.params, &s.options).map_err(|e| e.message().to_string())?;
-        }
+impl From<Saved> for TrackedVehicle {
+    /// Unchecked: `Model::check_restored` checks a restored model.
+    fn from(s: Saved) -> Self {
         let mut m = TrackedVehicle::new_at(s.params);
         m.options = s.options;
         m.omega = [s.inputs.omega_l, s.inputs.omega_r];
@@ -157,7 +138,32 @@ impl TryFrom<Saved> for TrackedVehicle {
         m.time = s.time;
         m.initialized = s.initialized;
         m.solver_memory = SolverMemory { h_last: s.h_last };
-        Ok(m)
+        m
+    }
+}
+
+impl TrackedVehicle {
+    /// A restored model is checked like a set one: every value against its
+    /// declaration, the state finite, and an initialized model's parameters
+    /// as exit_initialization checks them.
+    fn check_saved(&self) -> Result<(), String> {
+        self.params.check()?;
+        self.options.check()?;
+        self.inputs().check()?;
+        if let Some(i) = self.state.iter().position(|x| !x.is_finite()) {
+            return Err(format!("state component {i} = {} is not finite", self.state[i]));
+        }
+        if !self.time.is_finite() {
+            return Err(format!("time = {} is not finite", self.time));
+        }
+        let h = self.solver_memory.h_last;
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(format!("the solver's last step {h} is not finite and >= 0"));
+        }
+        if self.initialized {
+            Self::validate(&self.params, &self.options).map_err(|e| e.message().to_string())?;
+        }
+        Ok(())
     }
 }
 
@@ -426,6 +432,10 @@ impl Model for TrackedVehicle {
 
     fn initialized(&self) -> bool {
         self.initialized
+    }
+
+    fn check_restored(&self) -> ModelResult<()> {
+        self.check_saved().map_err(ModelError::Error)
     }
 
     fn time(&self) -> f64 {
