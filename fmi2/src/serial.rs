@@ -9,13 +9,13 @@
 //! 12       8    FNV-1a 64 of the GUID the binary was built with (u64 LE)
 //! 20       8    n = length of the payload (u64 LE)
 //! 28       n    payload: postcard of `InstanceState` (or of the model alone)
-//! 28+n     8    FNV-1a 64 of bytes [0, 28+n) (u64 LE)
+//! 28+n     8    checksum of bytes [0, 28+n) (u64 LE): word-wise FNV-1a 64, see [`checksum`]
 //! ```
 //!
-//! Everything is checked on load; any mismatch is an error naming it. FNV-1a
-//! detects every change confined to one byte (each step of the hash is a
-//! bijection of its state), so every single bit flip and every truncation is
-//! refused; on top of that the payload is validated field by field (an edited
+//! Everything is checked on load; any mismatch is an error naming it. The
+//! checksum detects every change confined to one 8-byte word (each step of
+//! the hash is a bijection), so every single bit flip is refused, and the
+//! announced length every truncation; on top of that the payload is validated field by field (an edited
 //! blob with a recomputed checksum still cannot carry a non-finite value, a
 //! parameter outside its declared range, or an instance state that cannot be
 //! restored).
@@ -64,6 +64,7 @@ impl Setup {
     }
 }
 
+/// FNV-1a 64 over the bytes (the GUID hash).
 pub fn fnv1a64(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in bytes {
@@ -71,6 +72,27 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
     h
+}
+
+/// The envelope's checksum: FNV-1a 64 over 8-byte little-endian words (the
+/// last word zero-padded), then the length. Each step `h = (h ^ w) * P`
+/// (P odd) is a bijection of the word and of the state, so any change
+/// confined to one word, in particular every single bit flip, changes the
+/// sum; eight times fewer multiplications than byte-wise FNV-1a.
+pub fn checksum(bytes: &[u8]) -> u64 {
+    const P: u64 = 0x0000_0100_0000_01b3;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut words = bytes.chunks_exact(8);
+    for w in &mut words {
+        h = (h ^ u64::from_le_bytes(w.try_into().unwrap())).wrapping_mul(P);
+    }
+    let rest = words.remainder();
+    if !rest.is_empty() {
+        let mut w = [0u8; 8];
+        w[..rest.len()].copy_from_slice(rest);
+        h = (h ^ u64::from_le_bytes(w)).wrapping_mul(P);
+    }
+    (h ^ bytes.len() as u64).wrapping_mul(P)
 }
 
 /// Append the envelope around the postcard form of `payload` to `out`.
@@ -88,7 +110,7 @@ pub fn seal<T: Serialize + ?Sized>(magic: &[u8; 8], guid: &str, payload: &T, out
     *out = tail;
     let n = (out.len() - body) as u64;
     out[body - 8..body].copy_from_slice(&n.to_le_bytes());
-    let sum = fnv1a64(&out[start..]);
+    let sum = checksum(&out[start..]);
     out.extend_from_slice(&sum.to_le_bytes());
 }
 
@@ -131,7 +153,7 @@ pub fn open<'a>(magic: &[u8; 8], guid: &str, b: &'a [u8]) -> Result<&'a [u8], St
         ));
     }
     let end = HEADER_LEN + n as usize;
-    if u64_at(b, end) != fnv1a64(&b[..end]) {
+    if u64_at(b, end) != checksum(&b[..end]) {
         return Err("serialized FMU state is corrupted: checksum mismatch".into());
     }
     Ok(&b[HEADER_LEN..end])

@@ -31,6 +31,8 @@
 //! `TV_CALLGRIND=<case>:<n>` runs one case `n` times without criterion (for
 //! `valgrind --tool=callgrind`, see fmu/benches/callgrind.sh).
 
+#![cfg_attr(not(target_os = "linux"), allow(dead_code, unused_imports))]
+
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::hint::black_box;
 use std::io::Read;
@@ -78,6 +80,7 @@ struct Callbacks {
 /// off and every call succeeds).
 unsafe extern "C" fn noop_logger(_: *mut c_void, _: *const c_char, _: Status, _: *const c_char, _: *const c_char) {}
 
+#[cfg(target_os = "linux")]
 #[link(name = "dl")]
 extern "C" {
     fn dlopen(filename: *const c_char, flags: c_int) -> *mut c_void;
@@ -117,6 +120,7 @@ struct Fmu {
     do_step: DoStep,
 }
 
+#[cfg(target_os = "linux")]
 unsafe fn sym<T: Copy>(lib: *mut c_void, name: &CStr) -> T {
     let p = dlsym(lib, name.as_ptr());
     assert!(!p.is_null(), "{name:?} not exported");
@@ -129,6 +133,7 @@ fn workspace() -> PathBuf {
 
 /// Unzip the linux64 binary and the GUID of `fmu`, dlopen it. `None` if the
 /// FMU file does not exist.
+#[cfg(target_os = "linux")]
 fn load(fmu: &Path) -> Option<Fmu> {
     let file = std::fs::File::open(fmu).ok()?;
     let mut zip = zip::ZipArchive::new(file).expect("not a zip");
@@ -337,6 +342,12 @@ fn callgrind(case: &str, n: u64, tv: &Fmu, ft: Option<&Fmu>) {
     black_box(out);
 }
 
+#[cfg(not(target_os = "linux"))]
+fn main() {
+    eprintln!("c_api: Linux only (dlopen of the packaged linux64 binaries)");
+}
+
+#[cfg(target_os = "linux")]
 fn main() {
     let tv = load(&fmu_path("TV_FMU", "TrackedVehicle.fmu")).expect("dist/TrackedVehicle.fmu missing: make fmu");
     let ft = load(&fmu_path("TV_FEEDTHROUGH_FMU", "Feedthrough.fmu"));
@@ -419,17 +430,29 @@ fn main() {
         m("rust_step_1s_bs3") / inner_bs3,
         m("rust_step_1s_rb23") / inner_rb23
     );
+    let mut r = Rust { m: model(SolverKind::Default), k: 0 };
+    let mut steps = 0;
+    for _ in 0..1000 {
+        r.control_loop(&mut out);
+        steps += r.m.last_stats.steps + r.m.last_stats.rejected;
+    }
+    println!(
+        "rust_loop_1ms_rb23: {:.2} internal steps per 1-ms loop (the inputs change every loop)",
+        steps as f64 / 1000.0
+    );
     println!("\n| ratio (medians, this run) | bs3 | rb23 |\n| --- | ---: | ---: |");
     let row = |what: &str, f: &dyn Fn(&str) -> f64| {
         println!("| {what} | {:.3} | {:.3} |", f("bs3"), f("rb23"));
     };
     row("C API step / Rust step (target <= 1.2)", &|s| m(&format!("c_step_1ms_{s}")) / m(&format!("rust_step_1ms_{s}")));
-    row("C API step / Rust 1-s step per 1 ms", &|s| {
-        m(&format!("c_step_1ms_{s}")) / (m(&format!("rust_step_1s_{s}")) / 1000.0)
-    });
+    println!(
+        "| C API step / Rust 1-s step per 1 ms (solver 0: 1000 internal steps) | {:.3} | – |",
+        m("c_step_1ms_bs3") / (m("rust_step_1s_bs3") / 1000.0)
+    );
     row("C loop / Rust loop", &|s| m(&format!("c_loop_1ms_{s}")) / m(&format!("rust_loop_1ms_{s}")));
     row("C loop / trivial FMU loop (target <= 1.5)", &|s| m(&format!("c_loop_1ms_{s}")) / m("trivial_loop_1ms"));
-    row("C loop - trivial FMU loop - Rust step (ns)", &|s| {
-        m(&format!("c_loop_1ms_{s}")) - m("trivial_loop_1ms") - m(&format!("rust_step_1ms_{s}"))
+    row("C loop - Rust loop (ns): what the C API adds to one loop", &|s| {
+        m(&format!("c_loop_1ms_{s}")) - m(&format!("rust_loop_1ms_{s}"))
     });
+    println!("\ntrivial FMU loop (the layer with no physics): {:.1} ns", m("trivial_loop_1ms"));
 }

@@ -42,14 +42,16 @@ pub type State = [f64; 6];
 /// this model (its fastest time constants are far above 1e-9 s).
 pub const TINY_STEP: f64 = 1e-15;
 
-/// Validated derived constants of one parameter/option set (cache).
-#[derive(Debug, Clone)]
+/// Validated derived constants of one parameter/option set (cache; only
+/// successful validations are kept, so the cache is plain data and an FMU
+/// state copies it with the model).
+#[derive(Debug, Clone, Copy)]
 struct Derived {
     params: Params,
     options: Options,
     /// Incremented at every recomputation: the key of the signal cache.
     generation: u64,
-    result: Result<rhs::Consts, ModelError>,
+    consts: rhs::Consts,
 }
 
 /// Output signals at (inputs, state, constants) (cache).
@@ -360,18 +362,19 @@ impl TrackedVehicle {
     }
 
     /// Make sure `self.derived` holds the validated constants of the current
-    /// parameters and options.
+    /// parameters and options (invalid ones are validated again at each call,
+    /// on the error path only).
     fn ensure_derived(&mut self) -> ModelResult<()> {
         if let Some(d) = &self.derived {
             if d.params.bits_eq(&self.params) && d.options.bits_eq(&self.options) {
-                return d.result.as_ref().map(|_| ()).map_err(Clone::clone);
+                return Ok(());
             }
         }
+        self.derived = None;
+        let consts = Self::validated_consts(&self.params, &self.options)?;
         self.generation += 1;
-        let result = Self::validated_consts(&self.params, &self.options);
-        let ok = result.as_ref().map(|_| ()).map_err(Clone::clone);
-        self.derived = Some(Derived { params: self.params, options: self.options, generation: self.generation, result });
-        ok
+        self.derived = Some(Derived { params: self.params, options: self.options, generation: self.generation, consts });
+        Ok(())
     }
 
     /// Make sure the signal cache holds the signals at the current inputs and
@@ -388,8 +391,7 @@ impl TrackedVehicle {
                 return Ok(());
             }
         }
-        let c = d.result.as_ref().expect("ensured valid");
-        let (_, v) = rhs::eval(c, &state, self.omega);
+        let (_, v) = rhs::eval(&d.consts, &state, self.omega);
         self.signal_cache = Some(SignalCache { generation: d.generation, inputs: self.inputs(), state, signals: v.signals });
         Ok(())
     }
@@ -497,8 +499,8 @@ impl CoSimulation for TrackedVehicle {
         finite("input omega_R", self.omega[1])?;
         self.ensure_derived()?;
         let c = match &self.derived {
-            Some(Derived { result: Ok(c), .. }) => c,
-            _ => unreachable!("ensure_derived succeeded"),
+            Some(d) => &d.consts,
+            None => unreachable!("ensure_derived succeeded"),
         };
         let omega = self.omega;
         let mut y = self.state;
