@@ -295,7 +295,7 @@ fn real_accepted(var: &model_description::Variable, x: f64) -> bool {
         Kind::Real { min, max, .. } => {
             x.is_finite()
                 && (var.causality != Causality::Parameter
-                    || (min.map_or(true, |m| x >= m) && max.map_or(true, |m| x <= m)))
+                    || (min.is_none_or(|m| x >= m) && max.is_none_or(|m| x <= m)))
         }
         _ => false,
     }
@@ -304,7 +304,7 @@ fn real_accepted(var: &model_description::Variable, x: f64) -> bool {
 /// The same for an Integer parameter.
 fn integer_accepted(var: &model_description::Variable, x: i32) -> bool {
     match var.kind {
-        Kind::Integer { min, max, .. } => min.map_or(true, |m| x >= m) && max.map_or(true, |m| x <= m),
+        Kind::Integer { min, max, .. } => min.is_none_or(|m| x >= m) && max.is_none_or(|m| x <= m),
         _ => true,
     }
 }

@@ -276,6 +276,8 @@ fn serialized_states_cannot_carry_a_forbidden_instance_state() {
     assert!(errors(&inst).iter().any(|m| m.contains("k = 1e-9 is outside its declared range")));
 }
 
+type Setter = Box<dyn Fn(&Instance) -> fmi2Status>;
+
 /// Issue 8: `k` below its declared minimum was accepted (and ran 0.5 s per
 /// 10-ms step). Every Real and Integer parameter just outside its declared
 /// range is refused by the setter, in Instantiated and in initialization
@@ -286,13 +288,13 @@ fn parameters_outside_their_range_are_refused_at_set_time() {
     let mut refused = 0;
     for v in VARIABLES.iter().filter(|v| v.causality == Causality::Parameter) {
         for init_mode in [false, true] {
-            let bad: Vec<(String, Box<dyn Fn(&Instance) -> fmi2Status>)> = match v.kind {
+            let bad: Vec<(String, Setter)> = match v.kind {
                 Kind::Real { min, max, .. } => [min.map(|m| m - 0.5 * m.abs().max(1e-3)), max.map(|m| m + 0.5 * m.abs().max(1e-3))]
                     .into_iter()
                     .flatten()
                     .map(|x| {
                         let r = v.value_reference;
-                        (format!("{x:?}"), Box::new(move |i: &Instance| unsafe { fmi2SetReal(i.c, &r, 1, &x) }) as Box<dyn Fn(&Instance) -> fmi2Status>)
+                        (format!("{x:?}"), Box::new(move |i: &Instance| unsafe { fmi2SetReal(i.c, &r, 1, &x) }) as Setter)
                     })
                     .collect(),
                 Kind::Integer { min, max, .. } => [min.map(|m| m - 1), max.map(|m| m + 1)]
@@ -300,7 +302,7 @@ fn parameters_outside_their_range_are_refused_at_set_time() {
                     .flatten()
                     .map(|x| {
                         let r = v.value_reference;
-                        (x.to_string(), Box::new(move |i: &Instance| set_int(i, r, x)) as Box<dyn Fn(&Instance) -> fmi2Status>)
+                        (x.to_string(), Box::new(move |i: &Instance| set_int(i, r, x)) as Setter)
                     })
                     .collect(),
                 _ => vec![],

@@ -485,7 +485,7 @@ impl Model for TrackedVehicle {
 
 impl CoSimulation for TrackedVehicle {
     /// Errors (fmi2Error): not initialized, a step that is not finite and
-    /// > 0, non-finite inputs, invalid parameters. A failure of the solver
+    /// positive, non-finite inputs, invalid parameters. A failure of the solver
     /// (step-size underflow, too many internal steps, a non-finite state) is
     /// a discard: the state is unchanged and a smaller step may succeed.
     fn do_step(&mut self, step: f64) -> ModelResult<()> {
