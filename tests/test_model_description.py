@@ -143,6 +143,7 @@ def slave(fmu):
     import shutil
     import tempfile
 
+    from conftest import Log
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -155,12 +156,16 @@ def slave(fmu):
         s = FMU2Slave(
             guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="rt"
         )
-        s.instantiate()
-        made.append(s)
+        # A logger of our own, kept alive with the slave (fmpy's logger proxy
+        # keeps the last logger it was given: its default one may be stale).
+        log = Log()
+        s.instantiate(callbacks=log.callbacks)
+        made.append((s, log))
+        s.test_log = log
         return s
 
     yield md, make
-    for s in made:
+    for s, _ in made:
         s.freeInstance()
     shutil.rmtree(d, ignore_errors=True)
 
@@ -200,5 +205,9 @@ def test_declared_ranges_are_the_binarys_checks(slave):
             getattr(s, setter)([v.valueReference], [cast(bound)])  # the bound itself is fine
             with pytest.raises(FMICallException):
                 getattr(s, setter)([v.valueReference], [outside])
+            assert any(f"{v.name} = " in m and "outside its declared range" in m for m in s.test_log.messages()), (
+                v.name,
+                s.test_log.records,
+            )
             checked += 1
     assert checked >= 2
