@@ -159,9 +159,12 @@ pub mod vr {
     pub const RTOL: u32 = 119;
     pub const ATOL: u32 = 120;
     pub const H_MAX: u32 = 121;
+    // Lateral law 1 (shear displacement)
+    pub const K_Y: u32 = 122;
     // Integers
     pub const TRACTION_LAW: u32 = 200;
     pub const SOLVER: u32 = 201;
+    pub const LATERAL_LAW: u32 = 202;
     // Booleans
     pub const COUPLING: u32 = 300;
 }
@@ -252,6 +255,7 @@ pub const VARIABLES: &[Variable] = &[
     param("rtol", vr::RTOL, "1", 1e-6, 1e-12, 1e-1, "Relative tolerance of the default solver (fmi2SetupExperiment's tolerance overrides it)"),
     param("atol", vr::ATOL, "1", 1e-9, 1e-15, 1e-1, "Absolute tolerance of the default solver"),
     param("h_max", vr::H_MAX, "s", 0.01, 1e-7, 10.0, "Largest step of the default solver (solver 1); steps below it are set by rtol/atol"),
+    param("k_y", vr::K_Y, "m", 0.006, 1e-6, 10.0, "Lateral shear deformation modulus K_y of lateral_law 1, eqs (18)-(19) (not the paper's); start: Table 1's K"),
     Variable {
         name: "traction_law",
         value_reference: vr::TRACTION_LAW,
@@ -269,6 +273,15 @@ pub const VARIABLES: &[Variable] = &[
         variability: Variability::Fixed,
         initial: Some(Initial::Exact),
         kind: Kind::Integer { start: Some(1), min: Some(0), max: Some(1) },
+    },
+    Variable {
+        name: "lateral_law",
+        value_reference: vr::LATERAL_LAW,
+        description: "Lateral resistance: 0 the paper's Coulomb law with stiction, eqs (10)-(13), (16) (default); 1 shear stress developing with the lateral shear displacement along each track, eqs (18)-(23) (not the paper's)",
+        causality: Causality::Parameter,
+        variability: Variability::Fixed,
+        initial: Some(Initial::Exact),
+        kind: Kind::Integer { start: Some(0), min: Some(0), max: Some(1) },
     },
     Variable {
         name: "coupling",

@@ -7,11 +7,14 @@
 //!   L-stable Rosenbrock 2(3) (see its module doc for the choice and accuracy);
 //! - here: [`TrackedVehicle`], its [`Slave`] impl, validation, serialization.
 
+pub mod deriv;
+pub mod hybrid;
+pub mod lateral;
 pub mod params;
 pub mod rhs;
 pub mod solver;
 
-pub use params::{Options, Params, SolverKind, TractionLaw};
+pub use params::{LateralLaw, Options, Params, SolverKind, TractionLaw};
 pub use solver::{SolverMemory, Stats};
 
 use crate::slave::{ModelError, ModelResult, Slave};
@@ -51,9 +54,10 @@ pub struct TrackedVehicle {
 }
 
 /// Serialization format tag and size (see [`Slave::serialize`] below).
-const SER_MAGIC: &[u8; 8] = b"TVMODEL2";
-const SER_F64S: usize = 16 + 6 + 2 + 6 + 1 + 1;
-const SER_LEN: usize = 8 + 4 + 4 + SER_F64S * 8;
+const SER_MAGIC: &[u8; 8] = b"TVMODEL3";
+const SER_F64S: usize = 16 + 6 + 2 + 6 + 1 + 1 + 1;
+const SER_FLAGS: usize = 8;
+const SER_LEN: usize = 8 + 4 + SER_FLAGS + SER_F64S * 8;
 
 fn positive(name: &str, value: f64) -> ModelResult<()> {
     if value.is_finite() && value > 0.0 {
@@ -129,6 +133,7 @@ impl TrackedVehicle {
         for (name, v) in [("V0", p.v0), ("X0", p.x0), ("Y0", p.y0), ("psi0", p.psi0)] {
             finite(name, v)?;
         }
+        positive("k_y", p.k_y)?;
         positive("v_eps", o.v_eps)?;
         positive("r_eps", o.r_eps)?;
         positive("h", o.h)?;
@@ -189,6 +194,10 @@ impl TrackedVehicle {
             o.coupling as u8,
             o.solver as u8,
             self.initialized as u8,
+            o.lateral_law as u8,
+            0,
+            0,
+            0,
         ]);
         let vals: [f64; SER_F64S] = [
             p.r,
@@ -223,6 +232,7 @@ impl TrackedVehicle {
             self.state[5],
             self.time,
             self.solver_memory.h_last,
+            p.k_y,
         ];
         for v in vals {
             out.extend_from_slice(&v.to_le_bytes());
@@ -241,7 +251,7 @@ impl TrackedVehicle {
         if len != SER_LEN {
             return Err(bad(format!("recorded length {len}, expected {SER_LEN}")));
         }
-        let flags = &bytes[12..16];
+        let flags = &bytes[12..12 + SER_FLAGS];
         let traction_law = match flags[0] {
             0 => TractionLaw::JanosiHanamoto,
             1 => TractionLaw::AsPrinted,
@@ -259,8 +269,16 @@ impl TrackedVehicle {
             v => return Err(bad(format!("solver {v}"))),
         };
         let initialized = bool_of(flags[3], "initialized")?;
+        let lateral_law = match flags[4] {
+            0 => LateralLaw::Coulomb,
+            1 => LateralLaw::ShearDisplacement,
+            v => return Err(bad(format!("lateral_law {v}"))),
+        };
+        if flags[5..].iter().any(|&b| b != 0) {
+            return Err(bad("reserved flag bytes are not zero".into()));
+        }
         let mut v = [0.0; SER_F64S];
-        for (i, chunk) in bytes[16..].chunks_exact(8).enumerate() {
+        for (i, chunk) in bytes[12 + SER_FLAGS..].chunks_exact(8).enumerate() {
             v[i] = f64::from_le_bytes(chunk.try_into().unwrap());
         }
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
@@ -283,9 +301,11 @@ impl TrackedVehicle {
             x0: v[13],
             y0: v[14],
             psi0: v[15],
+            k_y: v[32],
         };
         let options = Options {
             traction_law,
+            lateral_law,
             coupling,
             v_eps: v[16],
             r_eps: v[17],
@@ -396,6 +416,7 @@ impl Slave for TrackedVehicle {
             vr::RTOL => o.rtol,
             vr::ATOL => o.atol,
             vr::H_MAX => o.h_max,
+            vr::K_Y => p.k_y,
             _ => f64::NAN,
         }
     }
@@ -404,6 +425,7 @@ impl Slave for TrackedVehicle {
         match vr {
             vr::TRACTION_LAW => self.options.traction_law as i32,
             vr::SOLVER => self.options.solver as i32,
+            vr::LATERAL_LAW => self.options.lateral_law as i32,
             _ => 0,
         }
     }
@@ -451,6 +473,7 @@ impl Slave for TrackedVehicle {
             vr::RTOL => o.rtol = value,
             vr::ATOL => o.atol = value,
             vr::H_MAX => o.h_max = value,
+            vr::K_Y => p.k_y = value,
             _ => {
                 return Err(ModelError::Error(format!(
                     "{name} (value reference {vr}) cannot be set"
@@ -466,6 +489,11 @@ impl Slave for TrackedVehicle {
             (vr::TRACTION_LAW, 1) => self.options.traction_law = TractionLaw::AsPrinted,
             (vr::SOLVER, 0) => self.options.solver = SolverKind::FixedBs3,
             (vr::SOLVER, 1) => self.options.solver = SolverKind::Default,
+            (vr::LATERAL_LAW, 0) => self.options.lateral_law = LateralLaw::Coulomb,
+            (vr::LATERAL_LAW, 1) => self.options.lateral_law = LateralLaw::ShearDisplacement,
+            (vr::LATERAL_LAW, v) => return Err(ModelError::Error(format!(
+                "lateral_law = {v}: must be 0 (the paper's Coulomb law) or 1 (shear displacement)"
+            ))),
             (vr::TRACTION_LAW, v) => {
                 return Err(ModelError::Error(format!(
                     "traction_law = {v}: must be 0 (Janosi-Hanamoto) or 1 (as printed)"
@@ -547,10 +575,11 @@ impl Slave for TrackedVehicle {
         Ok(())
     }
 
-    /// Format: 8-byte tag `TVMODEL2`, u32 total length, 4 flag bytes
-    /// (traction_law, coupling, solver, initialized), then 31 little-endian
-    /// f64: 16 params, v_eps, r_eps, h, rtol, atol, omega_L, omega_R, the six
-    /// states, time, the default solver's last step size.
+    /// Format: 8-byte tag `TVMODEL3`, u32 total length, 8 flag bytes
+    /// (traction_law, coupling, solver, initialized, lateral_law, 3 reserved
+    /// zeros), then 33 little-endian f64: 16 params, v_eps, r_eps, h, rtol,
+    /// atol, h_max, omega_L, omega_R, the six states, time, the default
+    /// solver's last step size, k_y.
     fn serialize(&self, out: &mut Vec<u8>) {
         self.write_bytes(out);
     }

@@ -34,6 +34,9 @@ pub struct Params {
     pub x0: f64,
     pub y0: f64,
     pub psi0: f64,
+    /// Lateral shear deformation modulus K_y (m) of lateral law 1 (eqs 18–19
+    /// of docs/model.md, not the paper's); unused by law 0.
+    pub k_y: f64,
 }
 
 /// Shear factor of eq (4).
@@ -43,6 +46,18 @@ pub enum TractionLaw {
     JanosiHanamoto = 0,
     /// As printed in the paper.
     AsPrinted = 1,
+}
+
+/// Lateral resistance (docs/model.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LateralLaw {
+    /// The paper's Coulomb lateral resistance with the stiction rule of
+    /// eq (16) on v and r (eqs 10–13): the default.
+    Coulomb = 0,
+    /// Shear stress developing with the lateral shear displacement of each
+    /// contact point (Wong & Chiang 2001), eqs (18)–(23): no stiction on v and
+    /// r, continuous in (u, v, r, ω_L, ω_R), no yaw dead zone.
+    ShearDisplacement = 1,
 }
 
 /// Integration method.
@@ -58,6 +73,7 @@ pub enum SolverKind {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Options {
     pub traction_law: TractionLaw,
+    pub lateral_law: LateralLaw,
     /// Eqs (1)–(2) as body-frame accelerations.
     pub coupling: bool,
     /// Speed band standing for zero (m/s).
@@ -100,6 +116,7 @@ impl Default for Params {
             x0: start_real("X0"),
             y0: start_real("Y0"),
             psi0: start_real("psi0"),
+            k_y: start_real("k_y"),
         }
     }
 }
@@ -108,6 +125,7 @@ impl Default for Options {
     fn default() -> Self {
         Options {
             traction_law: TractionLaw::JanosiHanamoto,
+            lateral_law: LateralLaw::Coulomb,
             coupling: true,
             v_eps: start_real("v_eps"),
             r_eps: start_real("r_eps"),

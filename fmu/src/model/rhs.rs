@@ -4,9 +4,48 @@
 //! State `[X, Y, psi, u, v, r]`. The velocity subsystem `(u, v, r)` does not
 //! depend on `X, Y, psi`; [`velocity_rhs`] evaluates it alone (the solvers use
 //! it for the 3×3 Jacobian), [`kinematics`] gives eqs 14–15.
+//!
+//! The right-hand side is written once, generic over a [`Scalar`] (`f64` or
+//! the forward-mode dual number [`Dual64`]): [`vel_core`] and [`eval_g`].
+//! The `f64` instantiation is the model; the dual one gives exact
+//! derivatives ([`super::deriv`]) and the default solver's Jacobian for
+//! lateral law 1. Branches (stiction cases, `max`, series/closed form) are
+//! chosen on the real part, so the dual part is the derivative of the active
+//! branch. Optionally the stiction cases are frozen ([`Regime`], used by
+//! [`super::hybrid`] for Model Exchange).
+//!
+//! The hand-written law-0 path with its analytic 3×3 Jacobian
+//! ([`velocity_rhs_jac`], [`velocity_rhs_hand`]) is kept: it is the one the
+//! default solver uses for lateral law 0 (faster than three dual passes,
+//! `benches/derivatives.rs`), and the tests check it bitwise against the
+//! generic one and its Jacobian against the dual numbers.
 
-use super::params::{Options, Params, TractionLaw};
+pub use num_dual::{Dual64, DualNum, DualStruct};
+
+use super::lateral;
+use super::params::{LateralLaw, Options, Params, TractionLaw};
 use super::{Signals, State};
+
+/// A real number the right-hand side can be evaluated in: `f64` or a
+/// forward-mode dual number (`num_dual::Dual64`).
+pub trait Scalar: DualNum<Primitive = f64> + Copy {}
+impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
+
+/// A constant as a [`Scalar`].
+#[inline(always)]
+pub fn cst<D: Scalar>(x: f64) -> D {
+    D::from(x)
+}
+
+/// `|x|` on the real part's sign, bitwise `f64::abs` for `f64` (−0 → +0).
+#[inline(always)]
+pub fn abs_g<D: Scalar>(x: D) -> D {
+    if x.re().is_sign_negative() {
+        -x
+    } else {
+        x
+    }
+}
 
 /// Derived constants of one parameter/option set (computed once per step).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,6 +64,9 @@ pub struct Consts {
     /// Lateral capacity `F_cap = 4 f_y l`.
     pub f_cap: f64,
     pub law: TractionLaw,
+    pub lateral: LateralLaw,
+    /// Lateral shear deformation modulus `K_y` (lateral law 1).
+    pub k_y: f64,
     /// Law 0: `L/K` with `L = 2 l`. Law 1: `K/l`.
     pub shear_coef: f64,
     pub coupling: bool,
@@ -53,6 +95,8 @@ impl Consts {
             f_y,
             f_cap: 4.0 * f_y * p.l,
             law: o.traction_law,
+            lateral: o.lateral_law,
+            k_y: p.k_y,
             shear_coef: match o.traction_law {
                 TractionLaw::JanosiHanamoto => 2.0 * p.l / p.k,
                 TractionLaw::AsPrinted => p.k / p.l,
@@ -172,6 +216,30 @@ pub enum Mode {
     Sticking,
     /// `|w| < eps` otherwise: `G = F − f sign(F)`.
     BreakAway,
+    /// No switching element on this velocity (v and r under lateral law 1).
+    Smooth,
+}
+
+/// A stiction case with the sign it uses (`sign(w)` when sliding, `sign(F)`
+/// at break-away, 0 otherwise): the discrete mode of one switching element.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Regime {
+    pub mode: Mode,
+    pub sign: i8,
+}
+
+impl Regime {
+    pub const SMOOTH: Regime = Regime {
+        mode: Mode::Smooth,
+        sign: 0,
+    };
+    #[inline(always)]
+    fn new(mode: Mode, sign: f64) -> Self {
+        Regime {
+            mode,
+            sign: sign as i8,
+        }
+    }
 }
 
 /// Stiction rule (eq 16 as MODEL.md step 6): net generalised force on body
@@ -192,6 +260,267 @@ pub fn stiction_inv(f_app: f64, cap: f64, w: f64, eps: f64, inv_eps: f64) -> (f6
             (g, Mode::Sticking)
         } else {
             (f_app - cap * sign(f_app), Mode::BreakAway)
+        }
+    }
+}
+
+/// Janosi–Hanamoto factor of [`jh_factor`], generic (same operations: bitwise
+/// equal for `f64`).
+#[inline(always)]
+pub fn jh_factor_g<D: Scalar>(x: D) -> D {
+    if x.re() < JH_SERIES_BELOW {
+        const C: [f64; 14] = [
+            1.0 / 2.0,
+            1.0 / 6.0,
+            1.0 / 24.0,
+            1.0 / 120.0,
+            1.0 / 720.0,
+            1.0 / 5040.0,
+            1.0 / 40320.0,
+            1.0 / 362880.0,
+            1.0 / 3628800.0,
+            1.0 / 39916800.0,
+            1.0 / 479001600.0,
+            1.0 / 6227020800.0,
+            1.0 / 87178291200.0,
+            1.0 / 1307674368000.0,
+        ];
+        let mut acc: D = cst(C[13]);
+        for n in (0..13).rev() {
+            acc = cst::<D>(C[n]) - x * acc;
+        }
+        x * acc
+    } else if x.re() > JH_EXP_NEGLIGIBLE {
+        cst::<D>(1.0) - cst::<D>(1.0) / x
+    } else {
+        cst::<D>(1.0) - (cst::<D>(1.0) - (-x).exp()) / x
+    }
+}
+
+/// [`shear_factor`], generic.
+#[inline(always)]
+pub fn shear_factor_g<D: Scalar>(law: TractionLaw, coef: f64, a: D) -> D {
+    match law {
+        TractionLaw::JanosiHanamoto => jh_factor_g(a * coef),
+        TractionLaw::AsPrinted => {
+            if a.re() > 0.0 {
+                (-a).exp_m1() * coef / a + 1.0
+            } else {
+                D::zero()
+            }
+        }
+    }
+}
+
+/// Tractive force of eq (4), `F_max s(|i|) sign(i)`, generic. At `i = 0`
+/// exactly: the value +0 (as the `f64` formula gives) and the derivative
+/// `F_max s'(0+) di` (law 0's `s(|i|) sign(i)` is C¹ there, `s'(0) = coef/2`
+/// for both laws), where `sign(0) = 0` would lose it.
+#[inline(always)]
+pub fn traction_g<D: Scalar>(c: &Consts, i: D) -> D {
+    if i.re() == 0.0 {
+        return i * (c.f_max * (0.5 * c.shear_coef)) + 0.0;
+    }
+    shear_factor_g(c.law, c.shear_coef, abs_g(i)) * c.f_max * sign(i.re())
+}
+
+/// [`slip`], generic: `max` chosen on the real parts.
+#[inline(always)]
+pub fn slip_g<D: Scalar>(r: f64, omega: D, v_track: D, v_eps: f64) -> D {
+    let rw = omega * r;
+    let (ar, av) = (rw.re().abs(), v_track.re().abs());
+    let den = if ar >= av {
+        if ar >= v_eps {
+            abs_g(rw)
+        } else {
+            cst(v_eps)
+        }
+    } else if av >= v_eps {
+        abs_g(v_track)
+    } else {
+        cst(v_eps)
+    };
+    (rw - v_track) / den
+}
+
+/// [`stiction_inv`], generic, and with the case optionally frozen
+/// (`frozen = Some(..)`: evaluate that case's formula whatever `w` and `F`;
+/// Model Exchange between events).
+#[inline(always)]
+pub fn stiction_g<D: Scalar>(
+    f_app: D,
+    cap: D,
+    w: D,
+    eps: f64,
+    inv_eps: f64,
+    frozen: Option<Regime>,
+) -> (D, Regime) {
+    match frozen {
+        Some(z) if z.mode != Mode::Smooth => match z.mode {
+            Mode::Sticking => (-cap * (w * inv_eps), z),
+            _ => (f_app - cap * f64::from(z.sign), z),
+        },
+        _ => {
+            if w.re().abs() >= eps {
+                let s = sign(w.re());
+                (f_app - cap * s, Regime::new(Mode::Sliding, s))
+            } else {
+                let g = -cap * (w * inv_eps);
+                if (f_app - g).re().abs() <= cap.re() {
+                    (g, Regime::new(Mode::Sticking, 0.0))
+                } else {
+                    let s = sign(f_app.re());
+                    (f_app - cap * s, Regime::new(Mode::BreakAway, s))
+                }
+            }
+        }
+    }
+}
+
+/// Event-indicator pair of one stiction element in its regime: both stay
+/// > 0 while the regime is the one [`stiction_g`] would choose (up to the
+/// boundary itself), and one of them reaches ≤ 0 when it no longer is.
+/// Sliding(s): `s w − eps`, 1. Sticking: `eps − |w|`, `f − |F + f w/eps|`.
+/// Break-away(s): `eps − |w|`, `s (F + f w/eps) − f`. Smooth: 1, 1.
+#[inline]
+pub fn stiction_indicators(f_app: f64, cap: f64, w: f64, eps: f64, z: Regime) -> [f64; 2] {
+    let s = f64::from(z.sign);
+    match z.mode {
+        Mode::Sliding => [s * w - eps, 1.0],
+        Mode::Sticking => [eps - w.abs(), cap - (f_app + cap * w / eps).abs()],
+        Mode::BreakAway => [eps - w.abs(), s * (f_app + cap * w / eps) - cap],
+        Mode::Smooth => [1.0, 1.0],
+    }
+}
+
+/// Result of [`vel_core`]: `[u̇, v̇, ṙ]`, the signals `[ax, ay, slip_L,
+/// slip_R, F_TL, F_TR, d_s]`, the regimes used, and the applied forces and
+/// capacities of the three stiction elements (for the event indicators).
+#[derive(Debug, Clone, Copy)]
+pub struct VelG<D> {
+    pub dvel: [D; 3],
+    pub sig: [D; 7],
+    pub regimes: [Regime; 3],
+    /// `(F, f)` of the stiction rule on u, v, r (lateral law 1: v, r unused).
+    pub stiction_forces: [(D, D); 3],
+}
+
+/// The velocity subsystem (MODEL.md steps 1–9; lateral law 1: eqs 18–23 of
+/// docs/model.md), generic over the scalar. `frozen`: stiction cases to use
+/// instead of choosing them (Model Exchange between events).
+///
+/// Lateral law 0 performs exactly the operations of the hand-written
+/// [`velocity_rhs_hand`] (bitwise equal for `f64`, checked in the tests).
+#[inline(always)]
+pub fn vel_core<D: Scalar>(
+    c: &Consts,
+    u: D,
+    v: D,
+    r: D,
+    omega: [D; 2],
+    frozen: Option<&[Regime; 3]>,
+) -> VelG<D> {
+    let fz = |k: usize| frozen.map(|f| f[k]);
+    // Eqs 7–8: track ground speeds.
+    let v_l = u - r * c.b;
+    let v_r = u + r * c.b;
+    // Eq 6: slips.
+    let i_l = slip_g(c.r, omega[0], v_l, c.v_eps);
+    let i_r = slip_g(c.r, omega[1], v_r, c.v_eps);
+    // Eqs 4–5: tractive forces.
+    let f_tl = traction_g(c, i_l);
+    let f_tr = traction_g(c, i_r);
+    // Eqs 1, 9, 16: longitudinal.
+    let f_t = f_tl + f_tr;
+    let cap_u: D = cst(c.r_roll2);
+    let (f_x, reg_u) = stiction_g(f_t, cap_u, u, c.v_eps, c.inv_v_eps, fz(0));
+    let (f_y, m_z, reg_v, reg_r, st_v, st_r) = match c.lateral {
+        LateralLaw::Coulomb => {
+            // Eqs 2, 10–13, 16: lateral; the body frame feels −m u r with coupling on.
+            let f_app = if c.coupling {
+                u * (-c.m) * r
+            } else {
+                D::zero()
+            };
+            let cap_v: D = cst(c.f_cap);
+            let (g_y, reg_v) = stiction_g(f_app, cap_v, v, c.v_eps, c.inv_v_eps, fz(1));
+            let f_y = g_y - f_app;
+            let d_s = f_y * c.inv_4fy; // eq 13
+                                       // Eq 3: yaw, resisting moment M_r = 2 f_y (l² − d_s²) opposing rotation.
+            let m_r_raw = (cst::<D>(c.l * c.l) - d_s * d_s) * (2.0 * c.f_y);
+            let m_r = if m_r_raw.re() >= 0.0 {
+                m_r_raw
+            } else {
+                D::zero()
+            };
+            let f_z = (f_tr - f_tl) * c.b;
+            let (m_z, reg_r) = stiction_g(f_z, m_r, r, c.r_eps, c.inv_r_eps, fz(2));
+            (f_y, m_z, reg_v, reg_r, (f_app, cap_v), (f_z, m_r))
+        }
+        LateralLaw::ShearDisplacement => {
+            // Eqs 18–23: lateral force and moment of the shear stresses of
+            // both tracks, no stiction.
+            let (fl, ml) = lateral::track(c, v, r, omega[0] * c.r);
+            let (fr, mr) = lateral::track(c, v, r, omega[1] * c.r);
+            let f_y = fl + fr;
+            let m_z = (f_tr - f_tl) * c.b + (ml + mr);
+            let z = D::zero();
+            (f_y, m_z, Regime::SMOOTH, Regime::SMOOTH, (z, z), (z, z))
+        }
+    };
+    let d_s = f_y * c.inv_4fy;
+    let ax = f_x * c.inv_m;
+    let ay = f_y * c.inv_m;
+    let (du, dv) = if c.coupling {
+        (ax + v * r, ay - u * r)
+    } else {
+        (ax, ay)
+    };
+    let dr = m_z * c.inv_i;
+    VelG {
+        dvel: [du, dv, dr],
+        sig: [ax, ay, i_l, i_r, f_tl, f_tr, d_s],
+        regimes: [reg_u, reg_v, reg_r],
+        stiction_forces: [(f_t, cap_u), st_v, st_r],
+    }
+}
+
+/// The whole right-hand side, generic: `[Ẋ, Ẏ, ψ̇, u̇, v̇, ṙ]` and the
+/// [`VelG`] of the velocity subsystem.
+#[inline(always)]
+pub fn eval_g<D: Scalar>(
+    c: &Consts,
+    y: &[D; 6],
+    omega: [D; 2],
+    frozen: Option<&[Regime; 3]>,
+) -> ([D; 6], VelG<D>) {
+    let vg = vel_core(c, y[3], y[4], y[5], omega, frozen);
+    let (s, co) = y[2].sin_cos();
+    let (u, v, r) = (y[3], y[4], y[5]);
+    (
+        [
+            u * co - v * s,
+            u * s + v * co,
+            r,
+            vg.dvel[0],
+            vg.dvel[1],
+            vg.dvel[2],
+        ],
+        vg,
+    )
+}
+
+impl Signals {
+    /// From the `sig` array of [`VelG`] (real parts).
+    pub fn from_array<D: Scalar>(a: &[D; 7]) -> Self {
+        Signals {
+            ax: a[0].re(),
+            ay: a[1].re(),
+            slip_l: a[2].re(),
+            slip_r: a[3].re(),
+            f_tl: a[4].re(),
+            f_tr: a[5].re(),
+            d_s: a[6].re(),
         }
     }
 }
@@ -292,6 +621,7 @@ fn stiction_grad(
     match mode {
         Mode::Sliding => axpy3(-sign(w), d_cap, d_f),
         Mode::BreakAway => axpy3(-sign(f_app), d_cap, d_f),
+        Mode::Smooth => d_f,
         Mode::Sticking => {
             let mut g = scale3(-w / eps, d_cap);
             g[k] -= cap / eps;
@@ -401,17 +731,59 @@ fn vel_impl<const JAC: bool>(
     (out, [j_u, j_v, j_r])
 }
 
-/// Right-hand side of the velocity subsystem (MODEL.md steps 1–9).
+/// Right-hand side of the velocity subsystem (MODEL.md steps 1–9; lateral
+/// law 1: docs/model.md eqs 18–23): the `f64` instantiation of [`vel_core`].
 #[inline]
 pub fn velocity_rhs(c: &Consts, u: f64, v: f64, r: f64, omega: [f64; 2]) -> VelRhs {
+    let g = vel_core(c, u, v, r, omega, None);
+    VelRhs {
+        dvel: g.dvel,
+        signals: Signals::from_array(&g.sig),
+        modes: g.regimes.map(|z| z.mode),
+    }
+}
+
+/// The hand-written law-0 right-hand side (lateral law 0 only): what
+/// [`velocity_rhs`] was before it was made generic; kept for the analytic
+/// Jacobian and as a cross-check (bitwise equal to [`velocity_rhs`]).
+#[inline]
+pub fn velocity_rhs_hand(c: &Consts, u: f64, v: f64, r: f64, omega: [f64; 2]) -> VelRhs {
     vel_impl::<false>(c, u, v, r, omega).0
 }
 
-/// [`velocity_rhs`] and its analytic 3×3 Jacobian (on the active branches of
-/// the piecewise definitions).
+/// [`velocity_rhs`] and its exact 3×3 Jacobian (on the active branches of
+/// the piecewise definitions). Lateral law 0: the hand-written analytic
+/// Jacobian; law 1: three forward-mode dual passes of [`vel_core`].
 #[inline]
 pub fn velocity_rhs_jac(c: &Consts, u: f64, v: f64, r: f64, omega: [f64; 2]) -> (VelRhs, Jac3) {
-    vel_impl::<true>(c, u, v, r, omega)
+    match c.lateral {
+        LateralLaw::Coulomb => vel_impl::<true>(c, u, v, r, omega),
+        LateralLaw::ShearDisplacement => velocity_rhs_jac_dual(c, u, v, r, omega),
+    }
+}
+
+/// [`velocity_rhs`] and its 3×3 Jacobian by forward-mode dual numbers (any
+/// law): one pass per column.
+pub fn velocity_rhs_jac_dual(
+    c: &Consts,
+    u: f64,
+    v: f64,
+    r: f64,
+    omega: [f64; 2],
+) -> (VelRhs, Jac3) {
+    // The values from the f64 path (a dual division rounds its real part
+    // differently in the last bit), the derivatives from the dual parts.
+    let om = omega.map(Dual64::from);
+    let mut jac = [[0.0; 3]; 3];
+    for j in 0..3 {
+        let mut w = [Dual64::from(u), Dual64::from(v), Dual64::from(r)];
+        w[j].eps = 1.0;
+        let g = vel_core(c, w[0], w[1], w[2], om, None);
+        for i in 0..3 {
+            jac[i][j] = g.dvel[i].eps;
+        }
+    }
+    (velocity_rhs(c, u, v, r, omega), jac)
 }
 
 /// Kinematics, eqs 14–15: `[Ẋ, Ẏ, ψ̇]`.
@@ -684,6 +1056,92 @@ mod tests {
                             let fd = (fp[i] - fm[i]) / (2.0 * h);
                             let tol = 1e-5 * jac[i][j].abs().max(1.0);
                             assert!((fd - jac[i][j]).abs() < tol, "{law:?} coupling={coupling} w={w:?} om={om:?} J[{i}][{j}]: analytic {} fd {fd}", jac[i][j]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Points of the envelope, deterministic (xorshift), including ones in
+    /// the stiction bands and at rest.
+    fn points(n: usize) -> Vec<([f64; 3], [f64; 2])> {
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rnd = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut out = vec![];
+        for k in 0..n {
+            let sc = [1.0, 0.1, 0.01, 0.001][k % 4];
+            let w = [0.6 * sc * rnd(), 0.1 * sc * rnd(), 3.0 * sc * rnd()];
+            let om = [20.0 * rnd(), 20.0 * rnd()];
+            out.push((w, om));
+        }
+        out.push(([0.0; 3], [0.0; 2]));
+        out.push(([0.0, 0.0, 0.0], [4.0, 4.0]));
+        out.push(([0.1, 0.0, 0.0], [4.0, 4.0]));
+        out
+    }
+
+    #[test]
+    fn generic_rhs_is_bitwise_the_hand_written_one_for_law_0() {
+        for law in [TractionLaw::JanosiHanamoto, TractionLaw::AsPrinted] {
+            for coupling in [true, false] {
+                let c = Consts::new(
+                    &Params::default(),
+                    &Options {
+                        traction_law: law,
+                        coupling,
+                        ..Options::default()
+                    },
+                );
+                for (w, om) in points(4000) {
+                    let g = velocity_rhs(&c, w[0], w[1], w[2], om);
+                    let h = velocity_rhs_hand(&c, w[0], w[1], w[2], om);
+                    assert_eq!(g.modes, h.modes);
+                    let bits = |r: &VelRhs| {
+                        let s = r.signals;
+                        let mut v: Vec<u64> = r.dvel.iter().map(|x| x.to_bits()).collect();
+                        v.extend(
+                            [s.ax, s.ay, s.slip_l, s.slip_r, s.f_tl, s.f_tr, s.d_s]
+                                .map(f64::to_bits),
+                        );
+                        v
+                    };
+                    assert_eq!(bits(&g), bits(&h), "{law:?} {coupling} {w:?} {om:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn hand_jacobian_agrees_with_dual_numbers() {
+        for law in [TractionLaw::JanosiHanamoto, TractionLaw::AsPrinted] {
+            for coupling in [true, false] {
+                let c = Consts::new(
+                    &Params::default(),
+                    &Options {
+                        traction_law: law,
+                        coupling,
+                        ..Options::default()
+                    },
+                );
+                for (w, om) in points(2000) {
+                    let (a, ja) = velocity_rhs_jac(&c, w[0], w[1], w[2], om);
+                    let (b, jb) = velocity_rhs_jac_dual(&c, w[0], w[1], w[2], om);
+                    assert_eq!(a, b);
+                    for i in 0..3 {
+                        for j in 0..3 {
+                            let tol = 1e-12 * ja[i][j].abs().max(1.0);
+                            assert!(
+                                (ja[i][j] - jb[i][j]).abs() <= tol,
+                                "{law:?} {coupling} {w:?} {om:?} J[{i}][{j}]: hand {} dual {}",
+                                ja[i][j],
+                                jb[i][j]
+                            );
                         }
                     }
                 }

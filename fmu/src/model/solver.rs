@@ -44,7 +44,8 @@
 //!
 //! Traction law 1 (as printed) jumps at zero slip (`s(0+) = 1 − K/l`,
 //! `s(0) = 0`), a sliding mode that error control cannot resolve; for it the
-//! solver accepts steps at a floor of `1e-2·h` ([`Tolerances::h_floor`]):
+//! solver accepts steps at a floor of 1e-5 s ([`LAW1_H_FLOOR`], independent
+//! of solver 0's `h`; [`Tolerances::h_floor`]):
 //! bounded cost (≈ 0.3 s per 10-s run, ~1e6 steps); the result converges to
 //! first order in the floor (measured on 4/4 and 4/2 vs a 1e-7 s floor:
 //! floor 1e-4 s → 2e-3 / 1.2e-2 m, 1e-5 s (default) → 2e-4 / 1.2e-3 m,
@@ -97,15 +98,18 @@ pub struct Stats {
     pub h_min_used: f64,
 }
 
-/// Set sticking velocities below the flush threshold to exactly 0; returns
-/// true when the state changed.
+/// Set sticking velocities below the flush threshold to exactly 0 (and, under
+/// lateral law 1, `v` and `r`, which have no stiction case and decay
+/// exponentially to 0 through the lateral shear stiffness); returns true when
+/// the state changed.
 #[inline]
 fn flush(c: &Consts, y: &mut State, vr: &VelRhs) -> bool {
     let eps = [c.v_eps, c.v_eps, c.r_eps];
     let mut changed = false;
     for k in 0..3 {
         let w = y[3 + k];
-        if w != 0.0 && vr.modes[k] == Mode::Sticking && w.abs() < FLUSH_REL * eps[k] {
+        let held = matches!(vr.modes[k], Mode::Sticking | Mode::Smooth);
+        if w != 0.0 && held && w.abs() < FLUSH_REL * eps[k] {
             y[3 + k] = 0.0;
             changed = true;
         }
@@ -202,13 +206,19 @@ pub struct Tolerances {
     pub h_floor: f64,
 }
 
+/// Step floor of the default solver under traction law 1 (s): a constant,
+/// independent of solver 0's step `h` (issue 8: it used to be `1e-2·h`, so a
+/// small `h` made law 1 ~1000x slower with the default solver).
+pub const LAW1_H_FLOOR: f64 = 1e-5;
+
 impl Tolerances {
-    /// Tolerances of the options: `h_floor = 0` for law 0 (pure error
-    /// control), `1e-2·h` for law 1.
+    /// Tolerances of the options: `h_floor = 0` for traction law 0 (pure
+    /// error control), [`LAW1_H_FLOOR`] (at most `h_max`) for traction law 1.
+    /// Solver 0's `h` plays no part.
     pub fn of(o: &super::Options) -> Self {
         let h_floor = match o.traction_law {
             super::TractionLaw::JanosiHanamoto => 0.0,
-            super::TractionLaw::AsPrinted => 1e-2 * o.h,
+            super::TractionLaw::AsPrinted => LAW1_H_FLOOR.min(o.h_max),
         };
         Tolerances {
             rtol: o.rtol,

@@ -1,0 +1,89 @@
+//! Hybrid behaviour for Model Exchange (issue 11 item 2, model side).
+//!
+//! A Model Exchange importer integrates the right-hand side with its own
+//! solver and needs it smooth between events. The switching elements of the
+//! model are the three stiction rules of eq (16) on `u`, `v`, `r` (MODEL.md
+//! step 6): their cases jump in value (sliding `F − f sign(w)` versus
+//! sticking `−f w/eps` at the band edge). Their discrete modes are
+//! [`Modes`]: for each velocity the case and the sign it uses (lateral law 1
+//! has no stiction on `v` and `r`: [`Mode::Smooth`]).
+//!
+//! - [`modes_at`] chooses the modes at a point (event mode, initialization);
+//! - [`rhs_frozen`], [`outputs_frozen`], [`directional_frozen`] evaluate
+//!   the right-hand side, the outputs and their exact derivatives with the
+//!   modes frozen: smooth between events (see below for what remains);
+//! - [`event_indicators`]: [`N_EVENT_INDICATORS`] real functions, two per
+//!   stiction element, all > 0 while the frozen modes are the ones
+//!   [`modes_at`] would choose; one reaching ≤ 0 is an event (then choose
+//!   the modes again with [`modes_at`]).
+//!
+//! What is left between events, and why it needs no event: the slip
+//! denominator `max(|r ω|, |v_k|, v_eps)` and `|i|` in eq (4) (continuous,
+//! with a kink in the derivative: law 0's shear factor is C¹ at zero slip),
+//! the breakpoints of lateral law 1 entering or leaving the contact
+//! (continuous derivative). Traction law 1 (as printed) jumps at zero slip,
+//! a sliding mode (Filippov) that cannot be resolved by finitely many
+//! events: it is for reproducing the paper with solver 0, not for Model
+//! Exchange.
+
+use super::deriv::{self, Directional, N_OUTPUTS};
+pub use super::rhs::Mode;
+use super::rhs::{eval_g, stiction_indicators, vel_core, Consts, Regime};
+use super::{Signals, State};
+
+/// Two indicators per stiction element (u, v, r).
+pub const N_EVENT_INDICATORS: usize = 6;
+
+/// The discrete modes: the stiction case of `[u, v, r]` with its sign.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Modes(pub [Regime; 3]);
+
+/// The modes the stiction rule chooses at `(x, omega)`.
+pub fn modes_at(c: &Consts, x: &State, omega: [f64; 2]) -> Modes {
+    Modes(vel_core(c, x[3], x[4], x[5], omega, None).regimes)
+}
+
+/// `ẋ` and the signals with the modes frozen.
+pub fn rhs_frozen(c: &Consts, x: &State, omega: [f64; 2], m: &Modes) -> (State, Signals) {
+    let (f, g) = eval_g(c, x, omega, Some(&m.0));
+    (f, Signals::from_array(&g.sig))
+}
+
+/// The 13 outputs (order of [`deriv::OUTPUT_NAMES`]) with the modes frozen.
+pub fn outputs_frozen(c: &Consts, x: &State, omega: [f64; 2], m: &Modes) -> [f64; N_OUTPUTS] {
+    let (_, g) = eval_g(c, x, omega, Some(&m.0));
+    deriv::outputs_of(x, &g.sig)
+}
+
+/// Directional derivative with the modes frozen (see [`deriv::directional`]).
+pub fn directional_frozen(
+    c: &Consts,
+    x: &State,
+    omega: [f64; 2],
+    m: &Modes,
+    dx: &State,
+    domega: [f64; 2],
+) -> Directional {
+    deriv::directional(c, x, omega, dx, domega, Some(&m.0))
+}
+
+/// Event indicators `[u₁, u₂, v₁, v₂, r₁, r₂]` of the frozen modes (see
+/// [`stiction_indicators`]): continuous in the state; all > 0 while the modes
+/// are valid.
+pub fn event_indicators(
+    c: &Consts,
+    x: &State,
+    omega: [f64; 2],
+    m: &Modes,
+) -> [f64; N_EVENT_INDICATORS] {
+    let g = vel_core(c, x[3], x[4], x[5], omega, Some(&m.0));
+    let eps = [c.v_eps, c.v_eps, c.r_eps];
+    let mut z = [0.0; N_EVENT_INDICATORS];
+    for k in 0..3 {
+        let (f_app, cap) = g.stiction_forces[k];
+        let p = stiction_indicators(f_app, cap, x[3 + k], eps[k], m.0[k]);
+        z[2 * k] = p[0];
+        z[2 * k + 1] = p[1];
+    }
+    z
+}
