@@ -128,9 +128,12 @@ fn one_direction<D: Scalar>(l: f64, inv: D, v: D, r: D, front: bool) -> (D, D) {
         if sv != 0.0 {
             let jm = j_of(mid);
             if jm.re().abs() < 1.0 {
-                // Elastic: |J| is a quadratic on the piece; Simpson is exact
-                // for it and for x |J| (a cubic).
-                let (ja, jb, jm) = (abs_g(j_of(lo)), abs_g(j_of(hi)), abs_g(jm));
+                // Elastic: |J| = sJ J is a quadratic on the piece (J keeps
+                // its sign between breakpoints; sJ from the midpoint, also at
+                // an end where J = 0); Simpson is exact for it and for x |J|
+                // (a cubic).
+                let sj = sign(jm.re());
+                let (ja, jb, jm) = (j_of(lo) * sj, j_of(hi) * sj, jm * sj);
                 let (xa, xb, xm) = (x_of(lo), x_of(hi), x_of(mid));
                 let w = h * (sv / 6.0);
                 f += (ja + jm * 4.0 + jb) * w;
