@@ -71,7 +71,11 @@ fn capped_1ms() -> Options {
 }
 
 fn check_against_reference(names: &[&str]) {
-    for (name, v0, inp) in envelope().into_iter().filter(|c| names.contains(&c.0)) {
+    let env = envelope();
+    for n in names {
+        assert!(env.iter().any(|c| c.0 == *n), "no envelope case named {n:?}");
+    }
+    for (name, v0, inp) in env.into_iter().filter(|c| names.contains(&c.0)) {
         let r = run(reference(), v0, 0.1, 10.0, inp);
         let d = run(capped_1ms(), v0, 0.01, 10.0, inp);
         let e = max_pos_diff(&d, &r);
@@ -107,7 +111,7 @@ fn converged_on_low_speed_stop_and_go() {
 
 #[test]
 fn converged_on_ramp_and_sine() {
-    check_against_reference(&["ramp 0..20 turning", "sine +-20"]);
+    check_against_reference(&["ramp 0..20 turn", "sine +-20"]);
 }
 
 #[test]
@@ -397,7 +401,7 @@ fn fixed_ode3_is_third_order_on_a_smooth_regime() {
 #[test]
 fn as_printed_law_runs_with_bounded_cost() {
     // Law 1 jumps at zero slip (s(0+) = 1 - K/l, s(0) = 0): a sliding mode at
-    // i = 0. The default solver accepts steps at its floor (1e-2 h) there
+    // i = 0. The default solver accepts steps at its floor (1e-5 s) there
     // instead of shrinking the step without end.
     let o = Options {
         traction_law: TractionLaw::AsPrinted,
@@ -470,4 +474,31 @@ fn default_step_cap_meets_the_contract() {
             "{name}: h_max 10 ms is {e:e} m from the reference, 1 ms vs 100 ms comm steps {ab:e} m"
         );
     }
+}
+
+/// Issue 8: traction law 1's step floor of the default solver does not
+/// follow solver 0's `h` any more: a small `h` costs nothing and changes
+/// nothing.
+#[test]
+fn law1_default_solver_ignores_solver_0_step() {
+    let run = |h: f64| {
+        let o = Options {
+            traction_law: TractionLaw::AsPrinted,
+            h,
+            ..Options::default()
+        };
+        let mut m = TrackedVehicle::with(Params::default(), o).unwrap();
+        let mut steps = 0;
+        m.simulate(0.01, 20, |_| [4.0, 2.0], |m| steps += m.last_stats.steps + m.last_stats.rejected)
+            .unwrap();
+        (m.state, steps)
+    };
+    let (a, na) = run(1e-3);
+    let (b, nb) = run(1e-7);
+    assert_eq!(a, b);
+    assert_eq!(na, nb);
+    assert_eq!(
+        solver::Tolerances::of(&Options { traction_law: TractionLaw::AsPrinted, h: 1e-7, ..Options::default() }).h_floor,
+        solver::LAW1_H_FLOOR
+    );
 }
