@@ -10,15 +10,48 @@ FMU     := dist/TrackedVehicle.fmu
 OUT     := out
 
 .PHONY: all fmu venv manoeuvres report borealtc experiments test sysdeps test-rust test-python sanitize conformance-long bench clean
+.PHONY: fmu-win64 win64-toolchain win64-sysdeps test-win64 FORCE
 
 all: fmu venv manoeuvres report borealtc
 
 # --- the FMU ---------------------------------------------------------------
 # The packager builds the release cdylib and zips it with the generated
-# modelDescription.xml and documentation.
+# modelDescription.xml and documentation. When the Windows toolchain is
+# installed (`make win64-toolchain`), the FMU also gets binaries/win64, built
+# here from the same sources (tools/win64/build-dll.sh). WIN64=no: linux64
+# only; WIN64=yes: win64 required. $(FMU_PLATFORMS) records which platforms
+# the FMU has, so that installing the toolchain rebuilds it.
+WIN64         ?= auto
+WIN64_DLL     := target/win64/x86_64-pc-windows-gnu/release/tracked_vehicle.dll
+FMU_PLATFORMS := target/fmu-platforms
+
 fmu: $(FMU)
-$(FMU): Cargo.toml Cargo.lock $(shell find fmu modelDescription tools -name '*.rs' -o -name Cargo.toml -o -name '*.html')
-	$(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --out $(FMU)
+	@echo "fmu: $(FMU) has binaries for: $$(cat $(FMU_PLATFORMS))"
+$(FMU): $(FMU_PLATFORMS) Cargo.toml Cargo.lock $(shell find fmu modelDescription tools -name '*.rs' -o -name Cargo.toml -o -name '*.html')
+	@if grep -q win64 $(FMU_PLATFORMS); then \
+	  tools/win64/build-dll.sh && \
+	  $(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --out $(FMU) --binary win64=$(WIN64_DLL); \
+	else \
+	  $(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --out $(FMU) && \
+	  echo "fmu: linux64 only ($(if $(filter no,$(WIN64)),WIN64=no,no Windows toolchain: \`make fmu-win64\` installs it and adds win64))"; \
+	fi
+$(FMU_PLATFORMS): FORCE
+	@mkdir -p $(@D); p=linux64; \
+	case "$(WIN64)" in \
+	  no) ;; \
+	  yes) tools/win64/install-toolchain.sh --check >&2 || { echo "WIN64=yes: run make win64-toolchain" >&2; exit 1; }; \
+	       p="linux64 win64" ;; \
+	  *) if tools/win64/install-toolchain.sh --check >/dev/null; then p="linux64 win64"; fi ;; \
+	esac; \
+	[ "$$(cat $@ 2>/dev/null)" = "$$p" ] || echo "$$p" > $@
+FORCE:
+
+# dist/TrackedVehicle.fmu with binaries/linux64 and binaries/win64 (installs
+# the Windows toolchain from Debian's packages first, as root).
+fmu-win64: win64-toolchain
+	@$(MAKE) --no-print-directory fmu WIN64=yes
+win64-toolchain:
+	tools/win64/install-toolchain.sh
 
 # --- Python environment ----------------------------------------------------
 venv: $(VENV)/.stamp
@@ -47,7 +80,7 @@ experiments: $(FMU) venv
 	$(PY) -m tvharness generate --fmu $(FMU) --out experiments
 
 # --- tests -----------------------------------------------------------------
-test: sysdeps test-rust test-python sanitize
+test: sysdeps win64-sysdeps test-rust test-python sanitize test-win64
 
 # System packages the tests need: libclang (bindgen in the `fmi` crate, the
 # third-party Rust importer) and valgrind (memcheck of the C API). Installed
@@ -80,6 +113,23 @@ conformance-long: $(FMU) venv
 	  harness/tests/test_harness_fuzz_inputs.py
 	TV_FUZZ_CASES=500 TV_CYCLES=2000 tests/sanitize/valgrind.sh
 	tests/sanitize/asan.sh
+
+# The Windows toolchain for test-win64, installed when we are root with apt;
+# elsewhere (or with WIN64=no) the Windows part is skipped with a message.
+win64-sysdeps:
+	@if [ "$(WIN64)" = no ]; then echo "win64: WIN64=no, the Windows part is skipped"; exit 0; fi; \
+	tools/win64/install-toolchain.sh; rc=$$?; \
+	if [ $$rc = 3 ]; then echo "win64: SKIPPED: the Windows toolchain cannot be installed here; make test runs linux64 only"; exit 0; fi; \
+	exit $$rc
+
+# The win64 binary under Wine against the linux64 binary of the same FMU
+# (tests/wine/): the paper's manoeuvres and stop-and-go with both solvers,
+# FMU states, Reset, misuse and resource URIs; about 10 s after the builds.
+test-win64: win64-sysdeps
+	@if [ "$(WIN64)" != no ] && tools/win64/install-toolchain.sh --check >/dev/null; then \
+	  $(MAKE) --no-print-directory fmu WIN64=yes && \
+	  $(PYTHON3) tests/wine/run_wine_test.py --fmu $(FMU) --work target/win64/wine-test; \
+	else echo "test-win64: SKIPPED (no Windows toolchain: see win64 above)"; fi
 
 test-python: $(FMU) venv
 	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q tests harness/tests

@@ -291,6 +291,17 @@ def file_uri(posix_path: str) -> str:
     return "file:///" + urllib.parse.quote(posix_path.lstrip("/"), safe="/:")
 
 
+def libm_differences(a: str, b: str) -> dict[str, tuple[int, int]]:
+    """Per function: (results that differ, results) between two probe outputs."""
+    out: dict[str, tuple[int, int]] = {}
+    for la, lb in zip(a.splitlines(), b.splitlines()):
+        fa, _, va = la.strip().partition(" ")
+        _, _, vb = lb.strip().partition(" ")
+        n, total = out.get(fa, (0, 0))
+        out[fa] = (n + (va != vb), total + 1)
+    return out
+
+
 def columns_of(text: str) -> list[str]:
     for line in text.splitlines():
         if line.startswith("S - outputs "):
@@ -329,6 +340,10 @@ def main(argv: list[str] | None = None) -> int:
         run([args.mingw, "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-o",
              str(win_dir / "bcryptprimitives.dll"), str(HERE / "shim" / "bcryptprimitives.c"), "-ladvapi32"],
             what="mingw build of the test-only ProcessPrng shim")
+        run([args.cc, *CFLAGS, "-o", str(work / "libm_probe-linux64"), str(HERE / "libm_probe.c"), "-lm"],
+            what="gcc build of the libm probe")
+        run([args.mingw, *CFLAGS, "-static", "-o", str(win_dir / "libm_probe.exe"), str(HERE / "libm_probe.c")],
+            what="mingw build of the libm probe")
         t_build = time.monotonic() - t0
 
         wine = find_wine()
@@ -366,6 +381,9 @@ def main(argv: list[str] | None = None) -> int:
         p_win = run([wine, str(win_dir / "fmi2_driver.exe"), "C:\\tv wine\\TrackedVehicle",
                      "Z:" + str(out_win).replace("/", "\\"), *win_uris], cwd=win_dir, env=env)
         t_win = time.monotonic() - t0
+        probe_lin = run([str(work / "libm_probe-linux64")], what="libm probe (linux64)").stdout
+        probe_win = run([wine, str(win_dir / "libm_probe.exe")], cwd=win_dir, env=env,
+                        what="libm probe (win64)").stdout
         # Ends this prefix's wineserver now (it would linger for a few seconds).
         wineserver = Path(wine).with_name("wineserver")
         if wineserver.exists():
@@ -378,6 +396,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wine test: error: {e}", file=sys.stderr)
         return 2
 
+    libm = libm_differences(probe_lin, probe_win)
     lin, win = parse(text_lin), parse(text_win)
     c = compare(lin, win, columns_of(text_lin), args.rtol, uris)
     n_runs = len(lin.rows)
@@ -396,6 +415,8 @@ def main(argv: list[str] | None = None) -> int:
         + (", ".join(f"{k} {v:.2g}" for k, v in c.worst_by_output.items()) or "none"),
         f"  largest relative difference of a final X, Y, psi: {c.worst_final_pose:.3g}",
         f"  serialized FMU states at 5 s bitwise equal: {c.blobs_equal} of {len(lin.blobs)}",
+        "  C maths libraries (tests/wine/libm_probe.c), results that differ in the last bit: "
+        + ", ".join(f"{f} {n} of {total}" for f, (n, total) in libm.items()),
         f"  statuses compared: {len(set(lin.stats) | set(win.stats))}, logger messages: "
         f"{sum(map(len, lin.logs.values()))} (linux64) / {sum(map(len, win.logs.values()))} (win64), "
         f"driver checks: {len(lin.checks)} + {len(win.checks)}",
