@@ -129,7 +129,7 @@ test-win64: win64-sysdeps
 	@if [ "$(WIN64)" != no ] && tools/win64/install-toolchain.sh --check >/dev/null; then \
 	  $(MAKE) --no-print-directory fmu WIN64=yes && \
 	  $(PYTHON3) tests/wine/run_wine_test.py --fmu $(FMU) --work target/win64/wine-test; \
-	else echo "test-win64: SKIPPED (no Windows toolchain: see win64 above)"; fi
+	else echo "test-win64: SKIPPED ($(if $(filter no,$(WIN64)),WIN64=no,no Windows toolchain: see win64 above))"; fi
 
 test-python: $(FMU) venv
 	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q tests harness/tests
