@@ -53,7 +53,9 @@ for p in $PACKAGES; do
   fi
 done
 echo "win64 toolchain: installing $PACKAGES (about 300 MB download) ..."
-if ! apt-get install -y -qq --no-install-recommends $PACKAGES >/tmp/win64-toolchain-apt.log 2>&1; then
+if ! apt-get install -y -qq --no-install-recommends $PACKAGES >/tmp/win64-toolchain-apt.log 2>&1 &&
+   ! { echo "win64 toolchain: install failed; retrying after apt-get update"; apt-get update -qq &&
+       apt-get install -y -qq --no-install-recommends $PACKAGES >/tmp/win64-toolchain-apt.log 2>&1; }; then
   tail -20 /tmp/win64-toolchain-apt.log
   echo "win64 toolchain: apt-get install failed (log: /tmp/win64-toolchain-apt.log)"
   exit 1
