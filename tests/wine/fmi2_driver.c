@@ -214,23 +214,66 @@ static char *read_file(const char *path)
     return b;
 }
 
-/* Value of attribute `attr` inside the tag starting at `tag` (up to its '>'),
- * copied to dst; 0 if absent. */
+/* Value of attribute `attr` of the element whose start tag begins at `tag`
+ * ('<'), copied to dst (entities left as they are); 0 if absent. Attributes
+ * may come in any order, separated by any white space, quoted with ' or ". */
 static int attribute(const char *tag, const char *attr, char *dst, size_t cap)
 {
-    const char *end = strchr(tag, '>');
-    char pat[64];
-    snprintf(pat, sizeof pat, " %s=\"", attr);
-    const char *p = strstr(tag, pat);
-    if (!p || !end || p > end)
-        return 0;
-    p += strlen(pat);
-    const char *q = strchr(p, '"');
-    if (!q || (size_t)(q - p) >= cap)
-        return 0;
-    memcpy(dst, p, (size_t)(q - p));
-    dst[q - p] = 0;
-    return 1;
+    const char *p = tag + 1;
+    size_t want = strlen(attr);
+    while (*p && !strchr(" \t\r\n/>", *p)) /* the element name */
+        p++;
+    for (;;) {
+        while (*p && strchr(" \t\r\n", *p))
+            p++;
+        if (!*p || *p == '>' || *p == '/')
+            return 0;
+        const char *name = p;
+        while (*p && *p != '=' && !strchr(" \t\r\n>", *p))
+            p++;
+        size_t name_len = (size_t)(p - name);
+        while (*p && strchr(" \t\r\n", *p))
+            p++;
+        if (*p != '=')
+            return 0;
+        p++;
+        while (*p && strchr(" \t\r\n", *p))
+            p++;
+        char quote = *p;
+        if (quote != '"' && quote != '\'')
+            return 0;
+        const char *value = ++p;
+        while (*p && *p != quote)
+            p++;
+        if (!*p)
+            return 0;
+        if (name_len == want && strncmp(name, attr, want) == 0) {
+            size_t n = (size_t)(p - value);
+            if (n >= cap)
+                return 0;
+            memcpy(dst, value, n);
+            dst[n] = 0;
+            return 1;
+        }
+        p++;
+    }
+}
+
+/* The '>' that ends the start tag beginning at `tag` (quotes respected). */
+static const char *tag_end(const char *tag)
+{
+    char quote = 0;
+    for (const char *p = tag; *p; p++) {
+        if (quote) {
+            if (*p == quote)
+                quote = 0;
+        } else if (*p == '"' || *p == '\'') {
+            quote = *p;
+        } else if (*p == '>') {
+            return p;
+        }
+    }
+    return NULL;
 }
 
 #define MAX_OUT 64
@@ -242,17 +285,17 @@ static Var outputs[MAX_OUT];
 static int n_outputs;
 static fmi2ValueReference out_vrs[MAX_OUT];
 
-/* The value reference of variable `name`, or exits. */
+/* The value reference of variable `name`, or exits (attributes in any order). */
 static fmi2ValueReference vr_of(const char *name)
 {
-    char pat[96], v[32];
-    snprintf(pat, sizeof pat, "<ScalarVariable name=\"%s\"", name);
-    const char *p = strstr(xml, pat);
-    if (!p || !attribute(p, "valueReference", v, sizeof v)) {
-        fprintf(stderr, "modelDescription.xml has no variable %s\n", name);
-        exit(2);
+    for (const char *p = strstr(xml, "<ScalarVariable "); p; p = strstr(p + 1, "<ScalarVariable ")) {
+        char n[64], v[32];
+        if (attribute(p, "name", n, sizeof n) && strcmp(n, name) == 0 &&
+            attribute(p, "valueReference", v, sizeof v))
+            return (fmi2ValueReference)strtoul(v, NULL, 10);
     }
-    return (fmi2ValueReference)strtoul(v, NULL, 10);
+    fprintf(stderr, "modelDescription.xml has no variable %s\n", name);
+    exit(2);
 }
 
 /* Every Real output, in the order of modelDescription.xml. */
@@ -260,7 +303,7 @@ static void find_outputs(void)
 {
     for (const char *p = strstr(xml, "<ScalarVariable "); p; p = strstr(p + 1, "<ScalarVariable ")) {
         char causality[32], name[64], vr[32];
-        const char *type = strstr(p, ">");
+        const char *type = tag_end(p);
         if (!attribute(p, "causality", causality, sizeof causality) ||
             strcmp(causality, "output") != 0 || !type)
             continue;
