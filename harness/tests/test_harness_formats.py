@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from tvh_helpers import pose_experiment  # noqa: F401 (fixture)
+from tvh_helpers import pose_experiment, previous_report  # noqa: F401 (fixture)
 from tvharness.errors import EXIT_BAD_INPUT, ExperimentError
 from tvharness.experiment import load_experiment
 
@@ -138,9 +138,7 @@ def test_error_bad_metadata(pose_experiment):
 @pytest.mark.parametrize("kind", ["nan", "unit", "empty"])
 def test_cli_bad_input_exit_2_and_good_report_kept(pose_experiment, tmp_path, kind):
     p = pose_experiment()
-    out = tmp_path / "report"
-    out.mkdir()
-    (out / "report.html").write_text("the good report")
+    out = previous_report(tmp_path / "report", "the good report")
     if kind == "nan":
         lines = (p.parent / "run.csv").read_text().splitlines()
         lines[3] = lines[3].replace(lines[3].split(",")[2], "NaN", 1)

@@ -12,7 +12,7 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tvh_helpers import pose_experiment  # noqa: F401 (fixture)
+from tvh_helpers import pose_experiment, previous_report  # noqa: F401 (fixture)
 from tvharness import cli
 from tvharness.errors import EXIT_BAD_INPUT, ExperimentError
 from tvharness.experiment import load_experiment
@@ -122,9 +122,7 @@ def _write(d: Path, csv_text: str, meta: dict):
     exp.mkdir()
     (exp / "run.csv").write_text(csv_text)
     (exp / "tiny.json").write_text(json.dumps(meta))
-    report = d / "report"
-    report.mkdir()
-    (report / "report.html").write_text("previous good report")
+    report = previous_report(d / "report", "previous good report")
     return exp, report
 
 

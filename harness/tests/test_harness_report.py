@@ -15,7 +15,7 @@ def test_report_files_written(pose_experiment, tmp_path):
     out = tmp_path / "report"
     summ, comps = validate([meta.parent], out=out, model=kinematic_model)
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["report.html", "summary.json", "table.csv", "table.md", "tiny_time.png", "tiny_xy.png"]
+    assert names == [".tvharness-output", "report.html", "summary.json", "table.csv", "table.md", "tiny_time.png", "tiny_xy.png"]
     for png in ("tiny_xy.png", "tiny_time.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (out / png).stat().st_size > 5000
     html = (out / "report.html").read_text()
@@ -58,16 +58,16 @@ def test_report_replaces_old_one_only_on_success(pose_experiment, tmp_path):
     meta = pose_experiment()
     out = tmp_path / "report"
     validate([meta.parent], out=out, model=kinematic_model)
-    (out / "marker").write_text("old")
+    (out / "table.md").write_text("old")
     validate([meta.parent], out=out, model=kinematic_model)
-    assert not (out / "marker").exists()  # replaced as a whole
-    (out / "marker").write_text("old")
+    assert (out / "table.md").read_text() != "old"  # replaced as a whole
+    (out / "table.md").write_text("old")
 
     def broken(*a, **k):
         raise RuntimeError("model crashed")
     with pytest.raises(RuntimeError):
         validate([meta.parent], out=out, model=broken)
-    assert (out / "marker").read_text() == "old"
+    assert (out / "table.md").read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["exp", "report"]
 
 

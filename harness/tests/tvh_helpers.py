@@ -48,6 +48,16 @@ def write_csv(path, header, rows):
 
 
 
+def previous_report(folder: Path, text: str) -> Path:
+    """A previous `validate` report in ``folder`` (its report.html holds ``text``): one
+    that a good run may replace, so that only the bad input keeps it."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "report.html").write_text(text)
+    (folder / ".tvharness-output").write_text(json.dumps(
+        {"format": "tvharness-output/1", "command": "validate", "files": ["report.html"]}))
+    return folder
+
+
 def built_fmu() -> Path:
     """The built FMU: $TV_FMU (set by the Makefile), else <repo>/dist/TrackedVehicle.fmu.
     Missing is a failure, not a skip."""

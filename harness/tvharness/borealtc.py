@@ -111,7 +111,8 @@ def add_parser(sub):
     p.add_argument("--data", default=None,
                    help="the BorealTC folder (default: $TV_BOREALTC or <repo>/../shared/data/borealtc)")
     p.add_argument("--fmu", required=True, help="path of TrackedVehicle.fmu")
-    p.add_argument("--out", required=True, help="report folder (replaced atomically)")
+    p.add_argument("--out", required=True, help="report folder: a new one, or a previous report of this "
+                                                "command (replaced atomically); never the data's folder")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -133,4 +134,4 @@ def run(args) -> int:
         write_metadata(data, tmp)
         return validate.run(argparse.Namespace(
             paths=[tmp], fmu=args.fmu, reference_model=False, out=args.out,
-            no_gate=True, no_progress=args.no_progress))
+            no_gate=True, no_progress=args.no_progress, command_name="borealtc", extra_inputs=[data]))

@@ -1,8 +1,19 @@
-"""Errors raised for bad experiment files.
+"""Errors and exit codes.
 
-Every problem with an input file is reported as :class:`ExperimentError`, whose
-message starts with ``file:line:column:`` (1-based; 0 when not applicable) so that
-editors and CI logs can jump to it.  The CLI turns it into exit code 2.
+Every mistake in what the user gave -- a file, a value, an option, the environment --
+is an :class:`InputError`: the CLI prints its message and exits with
+:data:`EXIT_BAD_INPUT` (2), never a traceback.  A problem in an input file is an
+:class:`ExperimentError`, whose message starts with ``file:line:column:`` (1-based; 0
+when not applicable) so that editors and CI logs can jump to it.  An output folder
+the command may not write or replace is an :class:`OutputError`.
+
+Exit codes (the same for every command):
+
+- 0 (:data:`EXIT_OK`) done; every gated experiment within its thresholds;
+- 1 (:data:`EXIT_GATE`) an experiment with ``gate: true`` is over a threshold;
+- 2 (:data:`EXIT_BAD_INPUT`) a bad input: file, value, option or environment;
+- 3 (:data:`EXIT_INTERNAL`) an internal error, a bug in tvharness (reported as one);
+- 130 (:data:`EXIT_INTERRUPTED`) interrupted (Ctrl-C).
 """
 from __future__ import annotations
 
@@ -11,9 +22,15 @@ import os
 EXIT_OK = 0
 EXIT_GATE = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
 
 
-class ExperimentError(Exception):
+class InputError(Exception):
+    """A mistake in what the user gave (exit 2); ``str()`` is the whole message."""
+
+
+class ExperimentError(InputError):
     """A bad experiment file: names the file, the line and the column."""
 
     def __init__(self, path, line: int, column: int, message: str, column_name: str | None = None):
@@ -27,3 +44,7 @@ class ExperimentError(Exception):
     def __str__(self) -> str:
         col = f" (column '{self.column_name}')" if self.column_name else ""
         return f"{self.path}:{self.line}:{self.column}: {self.message}{col}"
+
+
+class OutputError(InputError):
+    """An output folder that may not be written or replaced (names it and why)."""

@@ -8,23 +8,36 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .errors import EXIT_BAD_INPUT, EXIT_GATE, EXIT_OK, ExperimentError
+from .errors import EXIT_BAD_INPUT, EXIT_GATE, EXIT_OK, ExperimentError, InputError
 from .experiment import discover, load_experiment
 
 
-def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True):
+def input_files(paths, experiments, fmu=None, extra=()) -> list:
+    """Everything a run reads: the given paths, every metadata and data file, the FMU."""
+    out = list(paths) + list(extra) + ([fmu] if fmu else [])
+    for e in experiments:
+        out.append(e.meta_path)
+        out += [s.file for s in (e.inputs, e.pose, e.imu, e.truth) if s is not None]
+    return out
+
+
+def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, command="validate",
+             inputs=()):
     """Load the experiments under ``paths`` (folders or metadata files), compare each
     with the model (an FMU path or a Model callable), and write the report to ``out``.
 
-    Returns ``(summary, comparisons)``.  Raises ExperimentError on a bad file before
+    Returns ``(summary, comparisons)``.  Raises ExperimentError on a bad file, and
+    OutputError on an ``out`` that is not a previous report of ``command`` or that
+    holds an input (the paths, the data files, the FMU, or any of ``inputs``), before
     any simulation or writing.
     """
     from .compare import compare, fmu_model
-    from .report import write_report, summary
+    from .report import check_out, write_report, summary
 
-    metas = discover(paths if isinstance(paths, (list, tuple)) else [paths])
+    paths = list(paths) if isinstance(paths, (list, tuple)) else [paths]
+    metas = discover(paths)
     if not metas:
-        raise ExperimentError(paths[0] if isinstance(paths, (list, tuple)) else paths, 0, 0,
+        raise ExperimentError(paths[0], 0, 0,
                               "no experiment metadata files (*.json/*.toml with a 'format' of "
                               "tvharness-experiment/1) found")
     exps = [load_experiment(m) for m in metas]  # every file checked before anything runs
@@ -34,6 +47,9 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True):
             raise ExperimentError(e.meta_path, 1, 0, f"duplicate experiment name '{e.name}' "
                                                      f"(also in {names[e.name]})")
         names[e.name] = e.meta_path
+    read = input_files(paths, exps, fmu, inputs)
+    if out is not None:
+        check_out(out, command, read)
     runner = None
     if model is None:
         from .runner import FmuRunner
@@ -53,7 +69,7 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True):
     if not gate:
         for c in comps:
             c.experiment.gate = False
-    summ = write_report(out, comps, fmu) if out is not None else summary(comps, fmu)
+    summ = write_report(out, comps, fmu, command, read) if out is not None else summary(comps, fmu)
     return summ, comps
 
 
@@ -65,7 +81,8 @@ def add_parser(sub):
     g.add_argument("--fmu", help="path of TrackedVehicle.fmu")
     g.add_argument("--reference-model", action="store_true",
                    help="use tvharness.refmodel (pure Python, a cross-check) instead of an FMU")
-    p.add_argument("--out", required=True, help="report folder (replaced atomically)")
+    p.add_argument("--out", required=True, help="report folder: a new one, or a previous report of this "
+                                                "command (replaced atomically); never an input's folder")
     p.add_argument("--no-gate", action="store_true", help="report only: never exit 1")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
@@ -79,8 +96,10 @@ def run(args) -> int:
         model = refmodel.simulate
     try:
         summ, comps = validate(args.paths, fmu=args.fmu, out=args.out, model=model,
-                               progress=False if args.no_progress else None, gate=not args.no_gate)
-    except ExperimentError as e:
+                               progress=False if args.no_progress else None, gate=not args.no_gate,
+                               command=getattr(args, "command_name", "validate"),
+                               inputs=getattr(args, "extra_inputs", ()))
+    except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         print("error: bad input; no report written", file=sys.stderr)
         return EXIT_BAD_INPUT
