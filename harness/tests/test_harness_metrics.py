@@ -51,3 +51,19 @@ def test_signal_metrics_and_thresholds():
     assert [x["metric"] for x in v] == ["rmse_Y", "rmse_psi"]
     assert v[0]["excess"] == pytest.approx(0.01) and v[1]["value"] is None
     assert rmse([1, 2], [1, 2]) == 0.0
+
+
+def test_unwrapped_heading_error_counts_an_extra_revolution():
+    """The model turns three times, the measurement (a heading log wrapped to (-pi, pi])
+    twice: the wrapped error hides the extra turn, the unwrapped one shows it."""
+    t = np.linspace(0, 10, 2001)
+    psi_s = 2 * np.pi * 3 * t / 10
+    psi_m = wrap(2 * np.pi * 2 * t / 10)
+    X = np.cos(t)
+    m = trajectory_metrics(X, X, X, X, psi_m=psi_m, psi_s=psi_s)
+    # e = -2 pi t / 10: RMS 2 pi / sqrt(3); wrapped: a sawtooth of amplitude pi, RMS pi / sqrt(3)
+    assert m["rmse_psi_unwrapped"] == pytest.approx(2 * np.pi / np.sqrt(3), rel=1e-3)
+    assert m["rmse_psi"] == pytest.approx(np.pi / np.sqrt(3), rel=1e-2)
+    # the same heading, logged wrapped and counting from another turn: no error at all
+    m = trajectory_metrics(X, X, X, X, psi_m=wrap(psi_s) + 4 * np.pi, psi_s=psi_s)
+    assert m["rmse_psi_unwrapped"] < 1e-9 and m["rmse_psi"] < 1e-9

@@ -5,6 +5,9 @@ sampled at the n measurement times t_i.  One line each (docs/harness.md repeats 
 - rmse_X          = sqrt(1/n * sum (X_m - X_s)^2)                                                [m]
 - rmse_pos        = sqrt(1/n * sum ((X_m - X_s)^2 + (Y_m - Y_s)^2))   Euclidean position error  [m]
 - rmse_psi        = sqrt(1/n * sum wrap(psi_m - psi_s)^2), wrap to (-pi, pi]                   [rad]
+- rmse_psi_unwrapped = sqrt(1/n * sum e_i^2), e = unwrap(psi_m) - unwrap(psi_s) less the whole
+                    turns of e_0: counts every extra revolution (a full extra turn: e = 2 pi),
+                    which the wrapped error hides                                                [rad]
 - final_error     = sqrt((X_m - X_s)^2 + (Y_m - Y_s)^2) at the last sample                      [m]
 - max_lateral     = max_i |Y_m - Y_s|                                                            [m]
 - cross_track_rms = sqrt(1/n * sum d_i^2), d_i = distance from model point i to the measured
@@ -18,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 UNITS = {
-    "rmse_Y": "m", "rmse_X": "m", "rmse_pos": "m", "rmse_psi": "rad", "final_error": "m",
+    "rmse_Y": "m", "rmse_X": "m", "rmse_pos": "m", "rmse_psi": "rad", "rmse_psi_unwrapped": "rad", "final_error": "m",
     "max_lateral": "m", "cross_track_rms": "m", "cross_track_max": "m",
     "rmse_yaw_rate": "rad/s", "rmse_ax": "m/s^2", "rmse_ay": "m/s^2",
 }
@@ -32,6 +35,14 @@ def rmse(a, b) -> float:
 def wrap(a):
     """Wrap angles to (-pi, pi]."""
     return np.pi - np.mod(np.pi - np.asarray(a, float), 2 * np.pi)
+
+
+def heading_error_unwrapped(psi_m, psi_s) -> np.ndarray:
+    """psi_m - psi_s with both unwrapped (np.unwrap: steps below pi between samples), less
+    the whole turns of the first sample's difference (the two may count from different
+    turns); an extra revolution of either shows as 2 pi."""
+    e = np.unwrap(np.asarray(psi_m, float)) - np.unwrap(np.asarray(psi_s, float))
+    return e - 2 * np.pi * np.round(e[0] / (2 * np.pi))
 
 
 def point_to_polyline(px, py, qx, qy, chunk=2048) -> np.ndarray:
@@ -71,6 +82,8 @@ def trajectory_metrics(Xm, Ym, Xs, Ys, psi_m=None, psi_s=None) -> dict:
     if psi_m is not None and psi_s is not None:
         e = wrap(np.asarray(psi_m, float) - np.asarray(psi_s, float))
         out["rmse_psi"] = float(np.sqrt(np.mean(e * e)))
+        u = heading_error_unwrapped(psi_m, psi_s)
+        out["rmse_psi_unwrapped"] = float(np.sqrt(np.mean(u * u)))
     return out
 
 
