@@ -119,3 +119,38 @@ def pose_experiment(tmp_path):
         p.write_text(json.dumps(meta, indent=1))
         return p
     return make
+
+
+def imu_experiment(folder: Path, meta_changes=None, seed=3) -> Path:
+    """A small IMU-only experiment (12 s, 100 Hz IMU with bias and noise, 6.5 Hz encoder
+    speeds, at rest for the first and last second) in ``folder``; returns its metadata path.
+    ``meta_changes`` replaces top-level keys of the metadata (e.g. "reconstruction")."""
+    folder.mkdir(parents=True, exist_ok=True)
+    t_enc = np.round(np.arange(0, 12.0, 1 / 6.5), 6)
+    ramp = np.clip((t_enc - 1.0) / 2.0, 0, 1) * np.clip((10.0 - t_enc) / 2.0, 0, 1)
+    wl, wr = 4.0 * ramp, 3.0 * ramp
+    t_imu = np.round(np.arange(0, 11.99, 0.01), 4)
+    ref = kinematic_model(t_enc, wl, wr, t_out=t_imu, interpolation="linear")
+    rng = np.random.default_rng(seed)
+    write_csv(folder / "enc.csv", ["t", "wl", "wr"], zip(t_enc, wl, wr))
+    write_csv(folder / "imu.csv", ["t", "acc_x", "acc_y", "gyro_z"],
+              zip(t_imu, ref["ax"] + 0.02 + rng.normal(0, 0.003, len(t_imu)),
+                  -(ref["ay"] - 0.01 + rng.normal(0, 0.003, len(t_imu))),   # y axis mounted reversed
+                  np.rad2deg(ref["yaw_rate"] + 0.002)))
+    meta = {
+        "format": "tvharness-experiment/1", "name": "imu_only", "manoeuvre": "gentle arc",
+        "vehicle": {"parameters": {"V0": 0.0}},
+        "provenance": {"kind": "synthetic", "recorded_by": "test", "licence": "CC0-1.0"},
+        "files": {"enc": {"path": "enc.csv", "units": {"t": "s", "wl": "rad/s", "wr": "rad/s"}},
+                  "imu": {"path": "imu.csv", "units": {"t": "s", "acc_x": "m/s^2", "acc_y": "m/s^2",
+                                                       "gyro_z": "deg/s"}}},
+        "inputs": {"file": "enc", "time": "t", "left": "wl", "right": "wr", "source": "measured",
+                   "interpolation": "linear"},
+        "imu": {"file": "imu", "time": "t", "ax": "acc_x", "ay": "-acc_y", "gz": "gyro_z", "gravity": "removed"},
+        "reconstruction": {"method": "gyro", "stationary": [0, 0.9], "end_at_rest": "auto"},
+        "acceptance": {"gate": True, "thresholds": {"rmse_Y": 0.01, "final_error": 0.02, "rmse_yaw_rate": 1e-3}},
+    }
+    meta.update(meta_changes or {})
+    p = folder / "imu_only.json"
+    p.write_text(json.dumps(meta))
+    return p

@@ -1,13 +1,25 @@
-"""Run the model on an experiment's inputs and compare with its measurements."""
+"""Run the model on an experiment's inputs and compare with its measurements.
+
+A run the FMU refuses (an error status, e.g. a parameter rejected at
+initialisation) is a :class:`ModelError` carrying the FMU's own logged message; the
+FMU's log lines are passed on to stderr, never swallowed.  A reconstruction the IMU
+log cannot support is an ExperimentError at the ``reconstruction`` section.  When
+the IMU looks at rest while the tracks are commanded to move, the comparison gets a
+warning (shown in the report).
+"""
 from __future__ import annotations
 
+import contextlib
+import io
+import sys
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
 from . import imu as imu_mod
-from .experiment import DEFAULT_PARAMETERS, Experiment
+from .errors import ExperimentError, InputError
+from .experiment import MOVING_AT_REST_S, Experiment, _key_position, _metadata_text
 from .metrics import check_thresholds, signal_metrics, trajectory_metrics
 
 #: model(times, omega_L, omega_R, params=..., t_out=..., interpolation=...) -> structured array
@@ -25,6 +37,7 @@ class Comparison:
     metrics: dict
     violations: list = field(default_factory=list)
     truth_error: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)    # the experiment's and the comparison's
 
     @property
     def passed(self) -> bool:
@@ -47,33 +60,117 @@ def model_params(exp: Experiment) -> dict:
     return dict(exp.parameters)
 
 
+class ModelError(InputError):
+    """The model (the FMU) refused to run an experiment: names it, with the FMU's log."""
+
+
+def _fmu_refusal(e: Exception, log: str) -> bool:
+    """An error status of the FMU (not a bug of the harness): fmpy's FMICallException,
+    a failed fmi2DoStep, or anything raised after the FMU logged an error."""
+    if type(e).__name__ == "FMICallException" or "fmi2" in str(e):
+        return True
+    return any(line.startswith(("[ERROR]", "[FATAL]")) for line in log.splitlines())
+
+
+def run_model(exp: Experiment, model: Model, t_out) -> np.ndarray:
+    """``model`` on the experiment's inputs, sampled at ``t_out``.  The FMU's log (fmpy
+    prints it) goes to stderr, tagged with the experiment; an error status of the FMU
+    becomes a ModelError with that log."""
+    buf = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(buf):
+            return model(exp.inputs.t, exp.inputs.values["omega_L"], exp.inputs.values["omega_R"],
+                         params=model_params(exp), t_out=t_out, interpolation=exp.interpolation)
+    except Exception as e:
+        log = buf.getvalue()
+        if not _fmu_refusal(e, log):
+            raise
+        lines = [ln.strip() for ln in log.splitlines() if ln.strip()]
+        said = "; ".join(lines) if lines else "(the FMU logged nothing)"
+        params = ", ".join(f"{k} = {v!r}" for k, v in exp.parameters.items()) or "none"
+        raise ModelError(f"{exp.meta_path}: the FMU refused to run experiment '{exp.name}' ({e}). "
+                         f"The FMU said: {said}. Vehicle parameters: {params}") from None
+    finally:
+        for ln in buf.getvalue().splitlines():
+            if ln.strip():
+                print(f"fmu log ({exp.name}): {ln.strip()}", file=sys.stderr)
+
+
+def _reconstruct(exp: Experiment, **kw):
+    try:
+        return imu_mod.reconstruct(**kw)
+    except ValueError as e:
+        line, col = _key_position(_metadata_text(exp), "reconstruction")
+        raise ExperimentError(exp.meta_path, line, col, f"reconstruction of the IMU log "
+                                                         f"{exp.imu.file.name}: {e}") from None
+
+
+def _commanded_motion(exp: Experiment, t0: float, t1: float) -> tuple[float, float]:
+    """(seconds of [t0, t1] in which a track is commanded to move, largest |omega| there)."""
+    t = exp.inputs.t
+    wl, wr = exp.inputs.values["omega_L"], exp.inputs.values["omega_R"]
+    n = int(np.clip((t1 - t0) / 1e-3, 2, 20000))
+    g = np.linspace(t0, t1, n)
+    if exp.interpolation == "linear":
+        ul, ur = np.interp(g, t, wl), np.interp(g, t, wr)
+    else:
+        i = np.clip(np.searchsorted(t, g, side="right") - 1, 0, len(t) - 1)
+        ul, ur = wl[i], wr[i]
+    u = np.maximum(np.abs(ul), np.abs(ur))
+    u = np.where(g >= t[0], u, 0.0)  # before the first input row nothing is commanded
+    thr = max(0.05 * float(np.max(np.maximum(np.abs(wl), np.abs(wr)))), 1e-3)
+    moving = u > thr
+    return float(np.count_nonzero(moving)) * (t1 - t0) / n, float(u.max())
+
+
+def rest_cross_check(exp: Experiment, recon) -> list[str]:
+    """Warnings where the IMU says "at rest" (the stationary window, the final rest)
+    while the tracks are commanded to move."""
+    out = []
+    if not exp.reconstruction.at_rest:
+        return out
+    windows = [("stationary window", recon.stationary,
+                "detected" if exp.reconstruction.stationary == "auto" else "declared")]
+    if recon.end_rest is not None:
+        windows.append(("final rest", recon.end_rest,
+                        "detected" if not isinstance(exp.reconstruction.end_at_rest, list) else "declared"))
+    for what, (a, b), how in windows:
+        dur, peak = _commanded_motion(exp, a, b)
+        if dur > MOVING_AT_REST_S:
+            out.append(f"{exp.meta_path}: warning: the IMU looks at rest from {a:.3g} to {b:.3g} s ({how} {what}), "
+                       f"but the tracks are commanded to move for {dur:.3g} s of it (|omega| up to {peak:.3g} "
+                       "rad/s): the bias, gravity and drift removed there are wrong if the vehicle moved; check "
+                       "the time bases, or declare reconstruction.stationary / end_at_rest")
+    return out
+
+
 def compare(exp: Experiment, model: Model) -> Comparison:
     """Drive ``model`` with the experiment's inputs, sample it at the measurement times,
     reconstruct the measured trajectory if it comes from the IMU, compute the metrics."""
     t_meas = exp.measurement_times()
     # the model starts at the first input time; compare only where both exist
     t_meas = t_meas[(t_meas >= exp.inputs.t[0])]
-    sim = model(exp.inputs.t, exp.inputs.values["omega_L"], exp.inputs.values["omega_R"],
-                params=model_params(exp), t_out=t_meas, interpolation=exp.interpolation)
+    sim = run_model(exp, model, t_meas)
     measured: dict = {}
     recon = None
-    p = {**DEFAULT_PARAMETERS, **exp.parameters}
+    p = exp.start_values
     metrics: dict = {}
+    warnings = list(exp.warnings)
 
     if exp.imu is not None:
         iv = exp.imu.values
         rc = exp.reconstruction
-        recon = imu_mod.reconstruct(
-            exp.imu.t, iv["ax"], iv["ay"], iv.get("az"), iv.get("gz"),
+        recon = _reconstruct(
+            exp, t=exp.imu.t, ax=iv["ax"], ay=iv["ay"], az=iv.get("az"), gz=iv.get("gz"),
             method=rc.method if "gz" in iv else "paper", stationary=rc.stationary,
             lowpass_hz=rc.lowpass_hz, end_at_rest=rc.end_at_rest,
-            gravity_included=exp.gravity_included, psi0=p["psi0"], X0=p["X0"], Y0=p["Y0"],
+            gravity_included=exp.gravity_included, psi0=p.get("psi0", 0.0), X0=p.get("X0", 0.0), Y0=p.get("Y0", 0.0),
             gyro_bias=rc.gyro_bias, at_rest=rc.at_rest)
+        warnings += rest_cross_check(exp, recon)
         sel = exp.imu.t >= exp.inputs.t[0]
         if exp.trajectory != "imu":
             # signals compared at the imu times: sample the model there too
-            sim_imu = model(exp.inputs.t, exp.inputs.values["omega_L"], exp.inputs.values["omega_R"],
-                            params=model_params(exp), t_out=exp.imu.t[sel], interpolation=exp.interpolation)
+            sim_imu = run_model(exp, model, exp.imu.t[sel])
         else:
             sim_imu = sim
         measured["imu_t"] = exp.imu.t[sel]
@@ -104,4 +201,4 @@ def compare(exp: Experiment, model: Model) -> Comparison:
         measured["truth_X"], measured["truth_Y"] = tx, ty
 
     return Comparison(exp, t_meas, sim, measured, recon, metrics,
-                      check_thresholds(metrics, exp.thresholds), truth_error)
+                      check_thresholds(metrics, exp.thresholds), truth_error, warnings)

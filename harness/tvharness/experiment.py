@@ -7,11 +7,22 @@ Paths are relative to the metadata file, so measurement files may live anywhere.
 See docs/harness.md for the full description; :func:`load_experiment` is the API.
 
 Every problem is raised as :class:`~tvharness.errors.ExperimentError` naming
-file, line and column.
+file, line and column.  What is suspicious but may be right (a time column that
+looks like milliseconds declared as seconds, samples outside the inputs' time span,
+an unknown key with ``unknown_keys="warn"``) is a warning in ``Experiment.warnings``,
+each one ``file:line:column: text``.
+
+The vehicle parameters are checked in two steps: their types at load (a number or
+true/false), their names, types and ranges against the FMU's own modelDescription as
+soon as the FMU is known (:func:`check_parameters`, or ``load_experiment(path,
+fmu=...)``), before anything runs or is written.
 """
 from __future__ import annotations
 
 import csv
+import difflib
+import errno
+import io
 import json
 import math
 import os
@@ -29,7 +40,9 @@ from .units import ROLE_DIMENSIONS, UNITS, lookup
 FORMAT = "tvharness-experiment/1"
 METADATA_SUFFIXES = (".json", ".toml")
 
-#: the model's parameters and their defaults (MODEL.md / Table 1)
+#: Table 1 / MODEL.md values: the parameters of the pure-Python reference model
+#: (tvharness.refmodel) and the synthetic generator.  Not used to check experiments
+#: run on an FMU: those are checked against the FMU's own modelDescription.
 DEFAULT_PARAMETERS: dict[str, float] = {
     "r": 0.025, "A": 0.0068, "c": 0.6895, "k": 0.006, "mu_x": 0.2, "mu_y": 0.55,
     "b": 0.0925, "l": 0.1425, "I": 0.0345, "m": 1.7, "phi": 0.5934, "g": 9.81,
@@ -42,9 +55,72 @@ KNOWN_PARAMETERS = set(DEFAULT_PARAMETERS) | set(INTEGER_PARAMETERS) | set(BOOLE
 
 #: metrics that thresholds may name (see metrics.py)
 GATEABLE = (
-    "rmse_Y", "rmse_X", "rmse_pos", "rmse_psi", "final_error", "max_lateral",
+    "rmse_Y", "rmse_X", "rmse_pos", "rmse_psi", "rmse_psi_unwrapped", "final_error", "max_lateral",
     "cross_track_rms", "cross_track_max", "rmse_yaw_rate", "rmse_ax", "rmse_ay",
 )
+
+#: free-text keys allowed in every section
+FREE_TEXT = ("description", "note", "comment")
+#: the keys each section may have (provenance is free-form: kind, recorded_by, licence required)
+KEYS = {
+    "": ("format", "name", "manoeuvre", "description", "vehicle", "provenance", "files", "inputs", "pose",
+         "imu", "truth", "trajectory", "reconstruction", "acceptance", "paper_reference"),
+    "vehicle": ("name", "parameters"),
+    "file": ("path", "units"),
+    "inputs": ("file", "time", "left", "right", "source", "interpolation"),
+    "pose": ("file", "time", "X", "Y", "psi"),
+    "truth": ("file", "time", "X", "Y", "psi"),
+    "imu": ("file", "time", "ax", "ay", "az", "gz", "gravity"),
+    "reconstruction": ("method", "stationary", "lowpass_hz", "end_at_rest", "gyro_bias", "at_rest"),
+    "acceptance": ("gate", "thresholds", "rationale", "basis"),
+    "paper_reference": GATEABLE + ("source",),
+}
+UNKNOWN_KEYS = ("error", "warn")
+
+# a decimal number as written in a CSV file: no underscores (float() takes "4_0"), no
+# hex, no non-ASCII digits (float() takes "４"), no "nan"/"inf" (reported separately)
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
+_NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
+
+#: a log whose median time step is at least this long (s) over at least
+#: MS_AS_S_ROWS rows is suspicious: vehicle logs are sampled faster
+MS_AS_S_STEP = 1.0
+MS_AS_S_ROWS = 20
+#: a measurement log that goes on this long past the last input row gets a warning
+PAST_INPUTS_S = 1.0
+#: commanded motion inside a window that looks "at rest", longer than this, is a warning
+MOVING_AT_REST_S = 0.25
+
+
+def file_stem(name: str) -> str:
+    """``name`` as a file name: letters, digits, '.', '_', '-' only, no leading dot."""
+    s = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
+    return s[:80] or "experiment"
+
+
+# --------------------------------------------------------------------------- reading files
+def _read_bytes(path: Path, reported: Path | None = None, what: str = "file") -> bytes:
+    """The bytes of ``path``; an ExperimentError naming ``reported`` (default: path) otherwise."""
+    where = reported or path
+    try:
+        return Path(path).read_bytes()
+    except OSError as e:
+        why = {errno.ELOOP: "a symbolic link loop", errno.ENOENT: "not found",
+               errno.EISDIR: "a folder, not a file", errno.EACCES: "permission denied"}.get(
+            e.errno, e.strerror or str(e))
+        raise ExperimentError(where, 0, 0, f"cannot read the {what} {path}: {why}") from None
+
+
+def _decode(path: Path, raw: bytes) -> str:
+    """UTF-8 text (a BOM is allowed); an undecodable byte is an error at its line:column."""
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        start = e.start
+        line = raw.count(b"\n", 0, start) + 1
+        col = start - (raw.rfind(b"\n", 0, start) + 1) + 1
+        raise ExperimentError(path, line, col, f"not UTF-8 text: byte 0x{raw[start]:02x} cannot be decoded "
+                                               "(save the file as UTF-8)") from None
 
 
 # --------------------------------------------------------------------------- CSV
@@ -66,13 +142,17 @@ def read_csv(path: Path, units: dict[str, str], time_column: str | None = None,
     """Read a numeric CSV file with a header line.
 
     ``units`` maps every column of the header to its unit.  Values are converted
-    to SI.  ``time_column`` (if given) must be strictly increasing.
+    to SI.  ``time_column`` (if given) must be strictly increasing.  Cells are plain
+    decimal numbers (``4_0``, ``0x10`` or ``４`` are refused).
     """
     path = Path(path)
     if not path.is_file():
         raise ExperimentError(meta_path or path, 1, 0, f"data file not found: {path}")
-    with open(path, newline="", encoding="utf-8-sig") as f:
-        rows = list(csv.reader(f))
+    text = _decode(path, _read_bytes(path, meta_path, "data file"))
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as e:
+        raise ExperimentError(path, 0, 0, f"not a CSV file: {e}") from None
     while rows and not any(c.strip() for c in rows[-1]):
         rows.pop()
     if not rows or not any(c.strip() for c in rows[0]):
@@ -81,6 +161,8 @@ def read_csv(path: Path, units: dict[str, str], time_column: str | None = None,
     if len(rows) < 2:
         raise ExperimentError(path, 2, 1, "empty file (header but no data rows)")
     for j, name in enumerate(header):
+        if name in header[:j]:
+            raise ExperimentError(path, 1, j + 1, "duplicate column name", name)
         if name not in units:
             raise ExperimentError(path, 1, j + 1, "no unit declared in the metadata for this column",
                                   name)
@@ -101,13 +183,16 @@ def read_csv(path: Path, units: dict[str, str], time_column: str | None = None,
                                   f"row has {len(row)} fields, header has {len(header)}")
         for j, cell in enumerate(row):
             s = cell.strip()
-            try:
+            if _NUMBER.match(s):
                 v = float(s)
-            except ValueError:
+                if not math.isfinite(v):
+                    raise ExperimentError(path, line, j + 1, f"NaN or infinite value '{s}' (out of range)",
+                                          header[j])
+            elif _NON_FINITE.match(s):
+                raise ExperimentError(path, line, j + 1, f"NaN or infinite value '{s}'", header[j])
+            else:
                 what = "empty value" if not s else f"not a number: '{s}'"
                 raise ExperimentError(path, line, j + 1, what, header[j]) from None
-            if not math.isfinite(v):
-                raise ExperimentError(path, line, j + 1, f"NaN or infinite value '{s}'", header[j])
             cols[j, i] = v
     data = {}
     for j, name in enumerate(header):
@@ -169,10 +254,23 @@ class Experiment:
     acceptance: dict = field(default_factory=dict)
     paper_reference: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)   # "file:line:column: text"
+    #: every parameter's value for this run: the model's start values + the overrides
+    #: (the FMU's once :func:`check_parameters` ran with it)
+    start_values: dict = field(default_factory=lambda: dict(DEFAULT_PARAMETERS))
+    #: which input sides are track surface speeds (m/s, divided by r), and their raw values
+    surface_speed: dict = field(default_factory=dict)
+    checked_against: str | None = None
+    parameter_units: dict = field(default_factory=dict)   # as declared (after check_parameters)
 
     @property
     def duration(self) -> float:
         return float(self.inputs.t[-1])
+
+    @property
+    def file_stem(self) -> str:
+        """The name as used in the report's file names (sanitised)."""
+        return file_stem(self.name)
 
     def measurement_times(self) -> np.ndarray:
         """The times at which the model is sampled and compared."""
@@ -182,19 +280,42 @@ class Experiment:
         return src.t
 
 
+def _key_position(text: str, key: str, after: str | None = None) -> tuple[int, int]:
+    """(line, column) of ``key`` as a JSON/TOML key (after the key ``after`` if given)."""
+    start = 0
+    if after:
+        m = re.search(r'["\']?\b' + re.escape(after) + r'\b["\']?\s*[:=\]]', text)
+        if m is None:
+            m = re.search(r"\[\s*" + re.escape(after) + r"\b", text)
+        start = m.end() if m else 0
+    m = re.compile(r'["\']?\b' + re.escape(key) + r'\b["\']?\s*[:=]').search(text, start)
+    if m is None and start:
+        m = re.compile(r'["\']?\b' + re.escape(key) + r'\b["\']?\s*[:=]').search(text)
+    if m is None:
+        return 1, 0
+    line = text.count("\n", 0, m.start()) + 1
+    return line, m.start() - (text.rfind("\n", 0, m.start()) + 1) + 1
+
+
 def _line_of(text: str, key: str) -> int:
-    m = re.search(r'["\']?\b' + re.escape(key) + r'\b["\']?\s*[:=]', text)
-    return text.count("\n", 0, m.start()) + 1 if m else 1
+    return _key_position(text, key)[0]
 
 
 class _Meta:
-    """Metadata access that reports missing or bad keys with a line number."""
+    """Metadata access that reports missing or bad keys with a line and column."""
 
-    def __init__(self, path: Path, text: str, data: dict):
+    def __init__(self, path: Path, text: str, data: dict, unknown_keys: str = "error"):
         self.path, self.text, self.data = path, text, data
+        self.unknown_keys = unknown_keys
+        self.warnings: list[str] = []
 
-    def err(self, key: str, msg: str) -> ExperimentError:
-        return ExperimentError(self.path, _line_of(self.text, key), 0, msg)
+    def err(self, key: str, msg: str, section: str | None = None) -> ExperimentError:
+        line, col = _key_position(self.text, key, section)
+        return ExperimentError(self.path, line, col, msg)
+
+    def warn(self, key: str, msg: str, section: str | None = None):
+        line, col = _key_position(self.text, key, section)
+        self.warnings.append(f"{self.path}:{line}:{col}: warning: {msg}")
 
     def get(self, d: dict, key: str, kind=None, default=..., where: str = ""):
         if key not in d:
@@ -202,20 +323,68 @@ class _Meta:
                 raise self.err(where or key, f"missing key '{key}'" + (f" in '{where}'" if where else ""))
             return default
         v = d[key]
-        if kind is not None and not isinstance(v, kind):
-            raise self.err(key, f"key '{key}' must be {getattr(kind, '__name__', kind)}, got {type(v).__name__}")
+        if kind is not None and (not isinstance(v, kind) or (isinstance(v, bool) and bool not in _kinds(kind))):
+            raise self.err(key, f"key '{key}'{_in(where)} must be {_kind_name(kind)}, "
+                                f"got {_describe(v)}", where or None)
         return v
+
+    def known_keys(self, d: dict, section: str, where: str = ""):
+        """Every key of ``d`` is one the section may have; else an error (or a warning)."""
+        allowed = KEYS[section] + FREE_TEXT
+        for k in d:
+            if k in allowed:
+                continue
+            close = difflib.get_close_matches(str(k), allowed, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            msg = (f"unknown key '{k}' {('in ' + repr(where)) if where else 'at the top level'} "
+                   f"(known: {', '.join(allowed)}){hint}")
+            if self.unknown_keys == "warn":
+                self.warn(str(k), msg + " -- ignored", where or None)
+            else:
+                raise self.err(str(k), msg + " (--unknown-keys warn to ignore it)", where or None)
+
+
+def _kinds(kind) -> tuple:
+    return kind if isinstance(kind, tuple) else (kind,)
+
+
+def _kind_name(kind) -> str:
+    names = {str: "a string", dict: "a table/object", bool: "true or false", list: "a list",
+             int: "a number", float: "a number"}
+    return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in _kinds(kind)))
+
+
+def _describe(v) -> str:
+    kind = {bool: "true/false", str: "a string", dict: "a table/object", list: "a list",
+            type(None): "null"}.get(type(v), type(v).__name__)
+    text = repr(v)
+    return f"{kind} {text[:40]}" if kind not in ("a table/object", "a list") else kind
+
+
+def _in(where: str) -> str:
+    return f" in '{where}'" if where else ""
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key):
+        self.key = key
+
+
+def _no_duplicates(pairs):
+    d = {}
+    for k, v in pairs:
+        if k in d:
+            raise _DuplicateKey(k)
+        d[k] = v
+    return d
 
 
 def read_metadata(path: Path) -> tuple[dict, str]:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ExperimentError(path, 0, 0, f"cannot read metadata: {e.strerror}") from None
+    text = _decode(path, _read_bytes(path, what="metadata file"))
     if not text.strip():
         raise ExperimentError(path, 1, 1, "empty file")
-    if path.suffix == ".toml":
+    if path.suffix.lower() == ".toml":
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
@@ -224,37 +393,88 @@ def read_metadata(path: Path) -> tuple[dict, str]:
             raise ExperimentError(path, ln, col, f"invalid TOML: {e}") from None
     else:
         try:
-            data = json.loads(text)
+            data = json.loads(text, object_pairs_hook=_no_duplicates)
         except json.JSONDecodeError as e:
             raise ExperimentError(path, e.lineno, e.colno, f"invalid JSON: {e.msg}") from None
+        except _DuplicateKey as e:
+            hits = [m.start() for m in re.finditer(r'"' + re.escape(str(e.key)) + r'"\s*:', text)]
+            pos = hits[1] if len(hits) > 1 else (hits[0] if hits else 0)
+            line = text.count("\n", 0, pos) + 1
+            col = pos - (text.rfind("\n", 0, pos) + 1) + 1
+            raise ExperimentError(path, line, col, f"duplicate key '{e.key}' (JSON keeps only the last "
+                                                   "one; say it once)") from None
+        except RecursionError:
+            raise ExperimentError(path, 1, 1, "invalid JSON: nested too deeply") from None
     if not isinstance(data, dict):
         raise ExperimentError(path, 1, 1, "metadata must be an object")
     return data, text
 
 
 def is_experiment_file(path: Path) -> bool:
-    """A .json/.toml file whose "format" is tvharness-experiment/*."""
+    """A .json/.toml file whose text names the format tvharness-experiment/*."""
     path = Path(path)
-    if path.suffix not in METADATA_SUFFIXES:
+    if path.suffix.lower() not in METADATA_SUFFIXES:
         return False
     try:
-        text = path.read_text(encoding="utf-8")
+        return b"tvharness-experiment/" in path.read_bytes()
     except OSError:
         return False
-    return "tvharness-experiment/" in text
 
 
-def discover(paths) -> list[Path]:
-    """Metadata files given directly or found (non-recursively, sorted) in folders."""
+def _why_skipped(q: Path) -> str | None:
+    """Why a .json/.toml file in a folder is not an experiment (None: it is one)."""
+    try:
+        raw = q.read_bytes()
+    except OSError as e:
+        return {errno.ELOOP: "a symbolic link loop", errno.ENOENT: "a broken symbolic link",
+                errno.EISDIR: "a folder"}.get(e.errno, f"cannot be read ({e.strerror})")
+    if b"tvharness-experiment/" in raw:
+        return None
+    if not raw.strip():
+        return "an empty file"
+    try:
+        data = tomllib.loads(raw.decode()) if q.suffix.lower() == ".toml" else json.loads(raw)
+    except (ValueError, UnicodeDecodeError):
+        return "not a tvharness-experiment file (and not valid JSON/TOML either)"
+    fmt = data.get("format") if isinstance(data, dict) else None
+    if fmt is not None:
+        return f"its 'format' is {fmt!r}, not '{FORMAT}'"
+    return f"not a tvharness-experiment file (no \"format\": \"{FORMAT}\")"
+
+
+def discover(paths, skipped: list | None = None) -> list[Path]:
+    """Metadata files given directly or found (non-recursively, sorted) in folders.
+
+    A ``.json``/``.toml`` file in a folder that is not an experiment (empty, another
+    format, a misspelled format, a broken link) is not silently passed over: it is
+    appended to ``skipped`` as ``(path, reason)``.
+    """
     out: list[Path] = []
     for p in paths:
         p = Path(p)
+        try:
+            p.stat()
+        except OSError as e:
+            why = {errno.ELOOP: "a symbolic link loop",
+                   errno.ENOENT: "a broken symbolic link" if p.is_symlink() else "no such file or folder"}
+            raise ExperimentError(p, 0, 0, why.get(e.errno, e.strerror or str(e))) from None
         if p.is_dir():
-            out += sorted(q for q in p.iterdir() if q.is_file() and is_experiment_file(q))
+            try:
+                entries = sorted(p.iterdir())
+            except OSError as e:
+                raise ExperimentError(p, 0, 0, f"cannot list the folder: {e.strerror}") from None
+            for q in entries:
+                if q.suffix.lower() not in METADATA_SUFFIXES:
+                    continue
+                why = _why_skipped(q)
+                if why is None:
+                    out.append(q)
+                elif skipped is not None:
+                    skipped.append((q, why))
         elif p.is_file():
             out.append(p)
         else:
-            raise ExperimentError(p, 0, 0, "no such file or folder")
+            raise ExperimentError(p, 0, 0, "not a file or folder")
     return out
 
 
@@ -265,23 +485,112 @@ def _signed(name: str) -> tuple[str, float]:
     return name.lstrip("+").strip(), 1.0
 
 
-def load_experiment(path) -> Experiment:
-    """Load and check one experiment (metadata + CSV files)."""
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+# --------------------------------------------------------------------------- parameters
+def parameter_table(fmu=None) -> dict:
+    """``{name: tvharness.variables.Variable}``: the FMU's parameters as its
+    modelDescription declares them, or (``fmu=None``) those of the reference model."""
+    from .variables import Variable, parameters
+
+    if fmu is not None:
+        return parameters(fmu)
+    table = {}
+    for n, v in DEFAULT_PARAMETERS.items():
+        table[n] = Variable(n, -1, "Real", "parameter", "fixed", v, None, None, None, "reference model")
+    for n in INTEGER_PARAMETERS:
+        table[n] = Variable(n, -1, "Integer", "parameter", "fixed", 0, 0, 1, None, "reference model")
+    for n in BOOLEAN_PARAMETERS:
+        table[n] = Variable(n, -1, "Boolean", "parameter", "fixed", True, None, None, None, "reference model")
+    return table
+
+
+def check_parameters(exp: Experiment, fmu=None, table: dict | None = None) -> Experiment:
+    """Check ``exp``'s vehicle parameters against the FMU's declaration (name, type,
+    declared min/max; ``fmu=None``: the reference model's table, where an unknown name
+    is a warning, since that model ignores it) and coerce them to the FMU's types.
+    Sets ``exp.start_values`` from the FMU's start values, and re-converts track
+    surface speeds when the sprocket radius differs.  Raises ExperimentError at the
+    parameter's line in the metadata."""
+    table = parameter_table(fmu) if table is None else table
+    text = _metadata_text(exp)
+    checked = {}
+    for k, v in exp.parameters.items():
+        line, col = _key_position(text, k, "parameters")
+        if k not in table:
+            close = difflib.get_close_matches(k, list(table), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            if fmu is None:
+                exp.warnings.append(f"{exp.meta_path}:{line}:{col}: warning: vehicle parameter '{k}' is not "
+                                    f"a parameter of the reference model; ignored{hint}")
+                continue
+            raise ExperimentError(exp.meta_path, line, col,
+                                  f"the FMU has no parameter '{k}'{hint} (it has: {', '.join(table)})")
+        try:
+            checked[k] = table[k].coerce(v)
+        except ValueError as e:
+            src = f"the FMU's modelDescription ({Path(fmu).name})" if fmu is not None else "the reference model"
+            raise ExperimentError(exp.meta_path, line, col, f"vehicle parameter {e} (as declared by {src})") \
+                from None
+    exp.parameters = checked
+    exp.parameter_units = {k: table[k].unit for k in checked if table[k].unit}
+    exp.start_values = {**{n: var.start for n, var in table.items()}, **checked}
+    exp.checked_against = str(fmu) if fmu is not None else "reference model"
+    r = exp.start_values.get("r")
+    for key, raw in exp.surface_speed.items():
+        if not _number(r) or r <= 0:
+            raise ExperimentError(exp.meta_path, *_key_position(text, "r", "parameters"),
+                                  f"the inputs are track surface speeds, which need the sprocket radius r > 0, "
+                                  f"got {r!r}")
+        exp.inputs.values[key] = raw / r
+    return exp
+
+
+def _metadata_text(exp: Experiment) -> str:
+    try:
+        return Path(exp.meta_path).read_bytes().decode("utf-8-sig", "replace")
+    except OSError:
+        return ""
+
+
+# --------------------------------------------------------------------------- the loader
+def load_experiment(path, fmu=None, unknown_keys: str = "error") -> Experiment:
+    """Load and check one experiment (metadata + CSV files).
+
+    With ``fmu`` the vehicle parameters are also checked against the FMU's
+    declaration (:func:`check_parameters`); without, only their types.
+    ``unknown_keys="warn"`` turns an unknown metadata key into a warning.
+    """
+    if unknown_keys not in UNKNOWN_KEYS:
+        raise ValueError(f"unknown_keys must be one of {UNKNOWN_KEYS}")
     path = Path(path)
     data, text = read_metadata(path)
-    M = _Meta(path, text, data)
+    M = _Meta(path, text, data, unknown_keys)
     fmt = M.get(data, "format", str)
     if fmt != FORMAT:
         raise M.err("format", f"unsupported format '{fmt}' (this harness reads '{FORMAT}')")
+    M.known_keys(data, "")
     name = M.get(data, "name", str)
+    if not name.strip():
+        raise M.err("name", "'name' is empty")
+    if re.search(r"[\x00-\x1f\x7f]", name):
+        raise M.err("name", f"'name' contains a control character: {name!r}")
     manoeuvre = M.get(data, "manoeuvre", str)
+    description = M.get(data, "description", str, "")
     vehicle = M.get(data, "vehicle", dict)
-    params = dict(M.get(vehicle, "parameters", dict, {}))
+    M.known_keys(vehicle, "vehicle", "vehicle")
+    params = dict(M.get(vehicle, "parameters", dict, {}, where="vehicle"))
     for k, v in params.items():
-        if k not in KNOWN_PARAMETERS:
-            raise M.err(k, f"unknown vehicle parameter '{k}' (known: {', '.join(sorted(KNOWN_PARAMETERS))})")
-        if not isinstance(v, (int, float)):
-            raise M.err(k, f"vehicle parameter '{k}' must be a number")
+        if isinstance(v, bool) or isinstance(v, int):
+            continue
+        if isinstance(v, float):
+            if not math.isfinite(v):
+                raise M.err(k, f"vehicle parameter '{k}' = {v!r} is not a finite number", "parameters")
+            continue
+        raise M.err(k, f"vehicle parameter '{k}' must be a number or true/false, got {_describe(v)}",
+                    "parameters")
     provenance = M.get(data, "provenance", dict)
     kind = M.get(provenance, "kind", str, where="provenance")
     if kind not in ("real", "synthetic"):
@@ -297,14 +606,15 @@ def load_experiment(path) -> Experiment:
     # which column of each file is its time
     def stream_spec(section: str, required: tuple[str, ...], optional: tuple[str, ...]):
         spec = M.get(data, section, dict)
+        M.known_keys(spec, section, section)
         fid = M.get(spec, "file", str, where=section)
         if fid not in files_meta:
-            raise M.err("file", f"'{section}.file' names '{fid}', which is not in 'files'")
+            raise M.err("file", f"'{section}.file' names '{fid}', which is not in 'files'", section)
         tcol = M.get(spec, "time", str, where=section)
         cols = {}
         for role in required + optional:
             if role in spec:
-                cols[role] = _signed(M.get(spec, role, str))
+                cols[role] = _signed(M.get(spec, role, str, where=section))
             elif role in required:
                 raise M.err(section, f"missing key '{role}' in '{section}'")
         return spec, fid, tcol, cols
@@ -315,21 +625,37 @@ def load_experiment(path) -> Experiment:
                 raise M.err("time", f"file '{fid}' used with two different time columns")
             return tables[fid]
         fm = M.get(files_meta, fid, dict, where="files")
+        M.known_keys(fm, "file", fid)
         rel = M.get(fm, "path", str, where=fid)
         units = M.get(fm, "units", dict, where=fid)
         for col, unit in units.items():
             if not isinstance(unit, str):
                 raise M.err(fid, f"unit of column '{col}' must be a string, got {type(unit).__name__}")
-        fpath = (base / rel).resolve() if not os.path.isabs(rel) else Path(rel)
-        if not fpath.is_file():
-            raise M.err(fid, f"data file '{rel}' not found (resolved to {fpath})")
-        with open(fpath, encoding="utf-8-sig") as f:
-            header = [c.strip() for c in (f.readline().strip().split(","))]
+        if not rel.strip():
+            raise M.err("path", f"the path of file '{fid}' is empty", fid)
+        try:
+            fpath = (base / rel).resolve() if not os.path.isabs(rel) else Path(rel)
+        except (OSError, RuntimeError) as e:  # RuntimeError: a symlink loop (Python < 3.13)
+            why = "is a symbolic link loop" if "loop" in str(e).lower() else f"cannot be resolved: {e}"
+            raise M.err(fid, f"data file '{rel}' {why}") from None
+        except ValueError as e:  # e.g. an embedded NUL
+            raise M.err(fid, f"data file path {rel!r} is not a valid path: {e}") from None
+        try:
+            is_file = fpath.is_file()
+        except (OSError, ValueError):
+            is_file = False
+        if not is_file:
+            why = _why_missing(base / rel)
+            raise M.err(fid, f"data file '{rel}' {why} (resolved to {fpath})")
+        head = _decode(fpath, _read_bytes(fpath, path, "data file")).split("\n", 1)[0]
+        header = [c.strip() for c in head.strip().split(",")]
         if tcol not in header and header != [""]:
             raise ExperimentError(fpath, 1, 0, f"missing column '{tcol}' (the time column; "
                                                f"header has: {', '.join(header)})")
         tables[fid] = read_csv(fpath, units, tcol if tcol in header else None, meta_path=path)
         time_cols[fid] = tcol
+        if tcol in tables[fid].header:
+            _time_warnings(M, tables[fid], tcol)
         return tables[fid]
 
     def check_role(tab: Table, col: str, role: str):
@@ -342,28 +668,35 @@ def load_experiment(path) -> Experiment:
                                   f"unit '{tab.units[col]}' is a {dim}, but this column is used as "
                                   f"{role.replace('_', ' ')} (needs {' or '.join(ROLE_DIMENSIONS[role])})", col)
 
-    r = float(params.get("r", DEFAULT_PARAMETERS["r"]))
+    r = params.get("r", DEFAULT_PARAMETERS["r"])
+    if not _number(r) or r <= 0:
+        r = None  # reported by check_parameters if the inputs need it
 
     # inputs
     spec, fid, tcol, cols = stream_spec("inputs", ("left", "right"), ())
     tab = table(fid, tcol)
     check_role(tab, tcol, "time")
-    vals = {}
+    vals, surface = {}, {}
     for role, key in (("left", "omega_L"), ("right", "omega_R")):
         col, sign = cols[role]
         check_role(tab, col, "track_speed")
         v = sign * tab.data[col]
         if UNITS[tab.units[col]][0] == "velocity":
-            v = v / r  # surface speed -> sprocket speed
+            surface[key] = v
+            v = v / r if r else v * np.nan  # surface speed -> sprocket speed
         vals[key] = v
     t_in = tab.data[tcol]
     inputs = Signals(tab.path, t_in, vals)
-    input_source = M.get(spec, "source", str, "commanded")
+    input_source = M.get(spec, "source", str, "commanded", where="inputs")
     if input_source not in ("commanded", "measured"):
         raise M.err("source", f"inputs.source must be 'commanded' or 'measured', got '{input_source}'")
-    interpolation = M.get(spec, "interpolation", str, "previous")
+    interpolation = M.get(spec, "interpolation", str, "previous", where="inputs")
     if interpolation not in ("previous", "linear"):
         raise M.err("interpolation", f"inputs.interpolation must be 'previous' or 'linear', got '{interpolation}'")
+    if t_in[-1] - t_in[0] > 3600:
+        M.warnings.append(f"{tab.path}:2:{tab.header.index(tcol) + 1}: warning: the inputs span "
+                          f"{t_in[-1] - t_in[0]:g} s: the model will simulate all of it "
+                          f"(time unit '{tab.units[tcol]}': right?)")
 
     def pose_like(section: str) -> Signals | None:
         if section not in data:
@@ -391,7 +724,7 @@ def load_experiment(path) -> Experiment:
             check_role(tab, col, "gyro" if role == "gz" else "acceleration")
             vals[role] = sign * tab.data[col]
         imu = Signals(tab.path, tab.data[tcol], vals)
-        g = M.get(spec, "gravity", str, "included")
+        g = M.get(spec, "gravity", str, "included", where="imu")
         if g not in ("included", "removed"):
             raise M.err("gravity", f"imu.gravity must be 'included' or 'removed', got '{g}'")
         gravity_included = g == "included"
@@ -406,29 +739,156 @@ def load_experiment(path) -> Experiment:
     if trajectory == "imu" and imu is None:
         raise M.err("trajectory", "'trajectory' is 'imu' but there is no 'imu' section")
 
-    rc = M.get(data, "reconstruction", dict, {})
-    recon = Reconstruction(
-        method=rc.get("method", "gyro"), stationary=rc.get("stationary", "auto"),
-        lowpass_hz=rc.get("lowpass_hz"), end_at_rest=rc.get("end_at_rest", "auto"),
-        gyro_bias=rc.get("gyro_bias", "stationary"), at_rest=bool(rc.get("at_rest", True)))
-    if recon.method not in ("gyro", "paper"):
-        raise M.err("method", f"reconstruction.method must be 'gyro' or 'paper', got '{recon.method}'")
-    if recon.method == "gyro" and trajectory == "imu" and "gz" not in imu.values:
-        raise M.err("method", "reconstruction.method 'gyro' needs an imu 'gz' column")
+    # the measurements must overlap the inputs: the model starts at the first input time
+    for section, sig in (("pose", pose if trajectory == "pose" else None), ("imu", imu)):
+        if sig is not None:
+            _check_overlap(M, section, sig, inputs)
+
+    recon = _reconstruction(M, data, imu, trajectory)
 
     acc = M.get(data, "acceptance", dict)
+    M.known_keys(acc, "acceptance", "acceptance")
     gate = M.get(acc, "gate", bool, where="acceptance")
     thresholds = M.get(acc, "thresholds", dict, {}, where="acceptance")
     for k, v in thresholds.items():
         if k not in GATEABLE:
-            raise M.err(k, f"unknown metric '{k}' in thresholds (known: {', '.join(GATEABLE)})")
-        if not isinstance(v, (int, float)) or v < 0:
-            raise M.err(k, f"threshold '{k}' must be a non-negative number")
+            raise M.err(k, f"unknown metric '{k}' in thresholds (known: {', '.join(GATEABLE)})", "thresholds")
+        if isinstance(v, float) and math.isnan(v):
+            raise M.err(k, f"threshold '{k}' is NaN, which no value can exceed: the gate could never "
+                           "fail; give a finite non-negative number", "thresholds")
+        if not _number(v) or v < 0:
+            raise M.err(k, f"threshold '{k}' must be a finite non-negative number, got {_describe(v)}",
+                        "thresholds")
+    paper_reference = M.get(data, "paper_reference", dict, {})
+    M.known_keys(paper_reference, "paper_reference", "paper_reference")
+    for k, v in paper_reference.items():
+        if k in GATEABLE and not _number(v):
+            raise M.err(k, f"paper_reference '{k}' must be a finite number, got {_describe(v)}",
+                        "paper_reference")
 
-    return Experiment(
-        meta_path=path, name=name, manoeuvre=manoeuvre, description=data.get("description", ""),
+    exp = Experiment(
+        meta_path=path, name=name, manoeuvre=manoeuvre, description=description,
         vehicle=vehicle, parameters=params, provenance=provenance, inputs=inputs,
         input_source=input_source, interpolation=interpolation, pose=pose, imu=imu, truth=truth,
         gravity_included=gravity_included, trajectory=trajectory, reconstruction=recon, gate=gate,
-        thresholds=dict(thresholds), acceptance=acc, paper_reference=data.get("paper_reference", {}),
-        meta=data)
+        thresholds=dict(thresholds), acceptance=acc, paper_reference=paper_reference,
+        meta=data, warnings=M.warnings, start_values={**DEFAULT_PARAMETERS, **params},
+        surface_speed=surface)
+    if fmu is not None or (surface and r is None):
+        check_parameters(exp, fmu)
+    return exp
+
+
+def _why_missing(p: Path) -> str:
+    try:
+        os.stat(p)
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            return "is a symbolic link loop"
+        if e.errno == errno.ENOENT and os.path.islink(p):
+            return "is a broken symbolic link"
+        return "not found"
+    except ValueError:
+        return "is not a valid path"
+    return "is not a file"
+
+
+def _time_warnings(M: _Meta, tab: Table, tcol: str):
+    """A log whose time steps are implausibly long for a vehicle: probably ms declared as s."""
+    t = tab.data[tcol]
+    if len(t) < MS_AS_S_ROWS:
+        return
+    dt = float(np.median(np.diff(t)))
+    if dt >= MS_AS_S_STEP:
+        unit = tab.units[tcol]
+        smaller = {"s": "ms", "ms": "us"}.get(unit.strip())
+        hint = f"; if the stamps are {'milliseconds' if smaller == 'ms' else 'microseconds'}, declare the " \
+               f"unit '{smaller}'" if smaller else ""
+        M.warnings.append(
+            f"{tab.path}:2:{tab.header.index(tcol) + 1}: warning: time column '{tcol}' (unit '{unit}') steps by "
+            f"{dt:g} s (median) over {len(t)} rows, {t[-1] - t[0]:g} s in all: slow for a vehicle log{hint}")
+
+
+def _check_overlap(M: _Meta, section: str, sig: Signals, inputs: Signals):
+    """At least 2 measured samples inside the inputs' time span (after the first input
+    row, for a one-row input); samples before it, or long after it, are warnings."""
+    t, t0, t1 = sig.t, float(inputs.t[0]), float(inputs.t[-1])
+    end = t1 if len(inputs.t) > 1 else math.inf
+    inside = int(np.count_nonzero((t >= t0) & (t <= end)))
+    span = f"{t[0]:g} to {t[-1]:g} s"
+    ispan = f"{inputs.file.name}: {t0:g} to {t1:g} s"
+    if inside < 2:
+        raise ExperimentError(sig.file, 2, 1, f"the {section} log ({span}) does not overlap the inputs "
+                                              f"({ispan}): the model runs from the first input time, and "
+                                              f"{inside} measured sample(s) fall inside the inputs' span, "
+                                              "at least 2 are needed (a common time origin? the same time "
+                                              "unit?)")
+    before = int(np.count_nonzero(t < t0))
+    if before:
+        M.warnings.append(f"{sig.file}:2:1: warning: {before} of the {len(t)} {section} samples ({t[0]:g} to "
+                          f"{t[before - 1]:g} s) come before the first input time ({ispan}) and are not compared")
+    past = float(t[-1]) - t1
+    if len(inputs.t) > 1 and past > max(PAST_INPUTS_S, 0.05 * (t1 - t0)):
+        M.warnings.append(f"{sig.file}:{len(t) + 1}:1: warning: the {section} log goes on {past:g} s past the "
+                          f"last input row ({ispan}); the inputs are held at their last value there")
+
+
+def _reconstruction(M: _Meta, data: dict, imu: Signals | None, trajectory: str) -> Reconstruction:
+    """The ``reconstruction`` section, every value checked (types, ranges, windows
+    inside the IMU log, the low-pass below the IMU's Nyquist frequency)."""
+    S = "reconstruction"
+    rc = M.get(data, S, dict, {})
+    if rc and imu is None:
+        raise M.err(S, "'reconstruction' is given but there is no 'imu' section for it to act on")
+    M.known_keys(rc, S, S)
+    method = M.get(rc, "method", str, "gyro", where=S)
+    if method not in ("gyro", "paper"):
+        raise M.err("method", f"reconstruction.method must be 'gyro' or 'paper', got '{method}'", S)
+    if method == "gyro" and trajectory == "imu" and "gz" not in imu.values:
+        raise M.err("method", "reconstruction.method 'gyro' needs an imu 'gz' column", S)
+    if imu is None:
+        return Reconstruction(method=method)
+    t = imu.t
+    ispan = f"the IMU log runs {t[0]:g} to {t[-1]:g} s"
+
+    def window(key, v):
+        if not (isinstance(v, list) and len(v) == 2 and all(_number(x) for x in v)):
+            raise M.err(key, f"reconstruction.{key} must be 'auto' or [t_start, t_end] in s, got {_describe(v)}", S)
+        a, b = float(v[0]), float(v[1])
+        if not a < b:
+            raise M.err(key, f"reconstruction.{key} [{a:g}, {b:g}]: t_start must be before t_end", S)
+        n = int(np.count_nonzero((t >= a) & (t <= b)))
+        if n < 2:
+            raise M.err(key, f"reconstruction.{key} [{a:g}, {b:g}] s holds {n} IMU sample(s), needs at least 2 "
+                             f"({ispan})", S)
+        return [a, b]
+
+    stationary = M.get(rc, "stationary", None, "auto", where=S)
+    if stationary != "auto":
+        stationary = window("stationary", stationary)
+    lowpass = M.get(rc, "lowpass_hz", None, None, where=S)
+    if lowpass is not None:
+        if not _number(lowpass) or lowpass <= 0:
+            raise M.err("lowpass_hz", f"reconstruction.lowpass_hz must be a positive number (Hz) or absent, "
+                                      f"got {_describe(lowpass)}", S)
+        if len(t) < 2:
+            raise M.err("lowpass_hz", "reconstruction.lowpass_hz needs an IMU log of at least 2 samples", S)
+        nyquist = 0.5 / float(np.median(np.diff(t)))
+        if lowpass >= nyquist:
+            raise M.err("lowpass_hz", f"reconstruction.lowpass_hz = {lowpass:g} Hz is at or above the IMU's "
+                                      f"Nyquist frequency ({nyquist:.4g} Hz, half its {2 * nyquist:.4g} Hz "
+                                      "median rate): no filter can do that; lower it or leave it out", S)
+        lowpass = float(lowpass)
+    end = M.get(rc, "end_at_rest", None, "auto", where=S)
+    if not (end == "auto" or isinstance(end, bool)):
+        end = window("end_at_rest", end)
+        if isinstance(stationary, list) and end[0] <= stationary[1]:
+            raise M.err("end_at_rest", f"reconstruction.end_at_rest [{end[0]:g}, {end[1]:g}] must start after the "
+                                       f"stationary window ends ({stationary[1]:g} s)", S)
+    bias = M.get(rc, "gyro_bias", None, "stationary", where=S)
+    if not (bias in ("stationary", "none") or _number(bias)):
+        raise M.err("gyro_bias", f"reconstruction.gyro_bias must be 'stationary', 'none' or a number (rad/s), "
+                                 f"got {_describe(bias)}", S)
+    at_rest = M.get(rc, "at_rest", bool, True, where=S)
+    return Reconstruction(method=method, stationary=stationary, lowpass_hz=lowpass, end_at_rest=end,
+                          gyro_bias=bias if isinstance(bias, str) else float(bias), at_rest=at_rest)

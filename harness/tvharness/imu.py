@@ -91,11 +91,15 @@ def detect_end_rest(t, chans, sigmas, window=0.3, k=6.0, floors=None):
 
 
 def _lowpass(t, x, fc):
-    """Zero-phase Butterworth low-pass on a (possibly jittered) time base."""
+    """Zero-phase Butterworth low-pass on a (possibly jittered) time base; a cut-off
+    at or above the Nyquist frequency is an error (it used to be skipped silently)."""
+    if fc is None:
+        return x
     dt = float(np.median(np.diff(t)))
     fs = 1.0 / dt
-    if fc is None or fc >= 0.45 * fs:
-        return x
+    if not 0 < fc < fs / 2:
+        raise ValueError(f"low-pass cut-off {fc:g} Hz must be above 0 and below the Nyquist frequency "
+                         f"{fs / 2:.4g} Hz (half the {fs:.4g} Hz median sample rate)")
     tu = np.arange(t[0], t[-1] + dt / 2, dt)
     xu = np.interp(tu, t, x)
     sos = butter(2, fc / (fs / 2), output="sos")
@@ -194,6 +198,9 @@ def reconstruct(t, ax, ay, az=None, gz=None, *, method="gyro", stationary="auto"
         # start of the final rest (a constant residual acceleration bias); v = 0 at rest
         r0 = rest[0]
         wr = t >= r0
+        if r0 <= s1 and not isinstance(end_at_rest, (bool, str)):
+            raise ValueError(f"the final rest window starts at {r0:g} s, before the stationary window "
+                             f"ends ({s1:g} s)")
         if wr.any() and r0 > s1:
             for v in (vx, vy):
                 v_end = v[wr].mean()

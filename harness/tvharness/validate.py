@@ -1,7 +1,9 @@
 """``validate``: run every experiment, write the report, gate on the thresholds.
 
-Exit codes: 0 all within thresholds, 1 an experiment with ``gate: true`` is over a
-threshold (the report is still written), 2 a bad input file (nothing written).
+Exit codes (tvharness.errors): 0 every gated experiment within its thresholds, 1 an
+experiment with ``gate: true`` is over a threshold (the report is still written), 2 a
+bad input -- file, value, option, environment, an FMU that refuses the run, an
+``--out`` that is not this command's own report (nothing written), 3 an internal error.
 """
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import sys
 from pathlib import Path
 
 from .errors import EXIT_BAD_INPUT, EXIT_GATE, EXIT_OK, ExperimentError, InputError
-from .experiment import discover, load_experiment
+from .experiment import UNKNOWN_KEYS, check_parameters, discover, load_experiment, parameter_table
 
 
 def input_files(paths, experiments, fmu=None, extra=()) -> list:
@@ -21,32 +23,64 @@ def input_files(paths, experiments, fmu=None, extra=()) -> list:
     return out
 
 
+def _stderr_warning(msg: str):
+    print(msg if ": warning: " in msg or msg.startswith("warning:") else f"warning: {msg}", file=sys.stderr)
+
+
+def fmu_parameters(fmu) -> dict:
+    """The FMU's parameter table, or an InputError naming ``--fmu`` when it is not an FMU."""
+    p = Path(fmu)
+    if not p.is_file():
+        raise InputError(f"--fmu {fmu}: " + ("is a folder, not an .fmu file" if p.is_dir() else "no such file"))
+    try:
+        return parameter_table(p)
+    except Exception as e:  # fmpy: BadZipFile, a missing or broken modelDescription.xml, ...
+        raise InputError(f"--fmu {fmu}: not a readable FMU ({type(e).__name__}: {e})") from None
+
+
 def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, command="validate",
-             inputs=()):
+             inputs=(), unknown_keys="error", warn=None):
     """Load the experiments under ``paths`` (folders or metadata files), compare each
     with the model (an FMU path or a Model callable), and write the report to ``out``.
 
-    Returns ``(summary, comparisons)``.  Raises ExperimentError on a bad file, and
-    OutputError on an ``out`` that is not a previous report of ``command`` or that
-    holds an input (the paths, the data files, the FMU, or any of ``inputs``), before
-    any simulation or writing.
+    Returns ``(summary, comparisons)``.  Raises, before any simulation or writing:
+    ExperimentError on a bad file or a vehicle parameter the FMU does not declare or
+    whose value is out of its type or range; InputError on a bad FMU; OutputError on an
+    ``out`` that is not a previous report of ``command`` or that holds an input (the
+    paths, the data files, the FMU, or any of ``inputs``).  A run the FMU refuses is a
+    compare.ModelError.  Warnings (skipped files, suspicious time columns, a "rest"
+    while the tracks are commanded to move, ...) go to ``warn`` (default: stderr) and
+    into the report.
     """
     from .compare import compare, fmu_model
     from .report import check_out, write_report, summary
 
+    warn = warn or _stderr_warning
     paths = list(paths) if isinstance(paths, (list, tuple)) else [paths]
-    metas = discover(paths)
+    skipped: list = []
+    metas = discover(paths, skipped)
+    skipped_text = [f"{p}: warning: skipped: {why}" for p, why in skipped]
+    for s in skipped_text:
+        warn(s)
     if not metas:
         raise ExperimentError(paths[0], 0, 0,
                               "no experiment metadata files (*.json/*.toml with a 'format' of "
-                              "tvharness-experiment/1) found")
-    exps = [load_experiment(m) for m in metas]  # every file checked before anything runs
-    names = {}
+                              "tvharness-experiment/1) found" + (f"; skipped {len(skipped)} (above)" if skipped else ""))
+    exps = [load_experiment(m, unknown_keys=unknown_keys) for m in metas]  # every file checked first
+    table = fmu_parameters(fmu) if fmu is not None else None
+    for e in exps:  # names, types and ranges against the FMU's declaration, before anything runs
+        check_parameters(e, fmu, table)
+    names, stems = {}, {}
     for e in exps:
         if e.name in names:
             raise ExperimentError(e.meta_path, 1, 0, f"duplicate experiment name '{e.name}' "
                                                      f"(also in {names[e.name]})")
+        if e.file_stem in stems:
+            raise ExperimentError(e.meta_path, 1, 0, f"experiment name '{e.name}' gives the same report file "
+                                                     f"names ('{e.file_stem}_*.png') as '{stems[e.file_stem][0]}' "
+                                                     f"in {stems[e.file_stem][1]}: rename one")
         names[e.name] = e.meta_path
+        stems[e.file_stem] = (e.name, e.meta_path)
     read = input_files(paths, exps, fmu, inputs)
     if out is not None:
         check_out(out, command, read)
@@ -66,10 +100,16 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, co
     finally:
         if runner is not None:
             runner.close()
+    for c in comps:
+        for w in c.warnings:
+            warn(w)
     if not gate:
         for c in comps:
             c.experiment.gate = False
-    summ = write_report(out, comps, fmu, command, read) if out is not None else summary(comps, fmu)
+    if out is not None:
+        summ = write_report(out, comps, fmu, command, read, skipped=skipped_text)
+    else:
+        summ = summary(comps, fmu, skipped=skipped_text)
     return summ, comps
 
 
@@ -84,6 +124,8 @@ def add_parser(sub):
     p.add_argument("--out", required=True, help="report folder: a new one, or a previous report of this "
                                                 "command (replaced atomically); never an input's folder")
     p.add_argument("--no-gate", action="store_true", help="report only: never exit 1")
+    p.add_argument("--unknown-keys", choices=UNKNOWN_KEYS, default="error",
+                   help="an unknown key in an experiment's metadata: an error (default) or a warning")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 
@@ -98,13 +140,11 @@ def run(args) -> int:
         summ, comps = validate(args.paths, fmu=args.fmu, out=args.out, model=model,
                                progress=False if args.no_progress else None, gate=not args.no_gate,
                                command=getattr(args, "command_name", "validate"),
-                               inputs=getattr(args, "extra_inputs", ()))
+                               inputs=getattr(args, "extra_inputs", ()),
+                               unknown_keys=getattr(args, "unknown_keys", "error"))
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         print("error: bad input; no report written", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except FileNotFoundError as e:
-        print(f"error: {e}; no report written", file=sys.stderr)
         return EXIT_BAD_INPUT
     print(table3_markdown(comps))
     print(table_markdown(comps), end="")
@@ -113,21 +153,37 @@ def run(args) -> int:
 
 
 def gate_exit_code(comps) -> int:
-    """Print every violation (to stderr); 1 if an experiment with gate true is over a threshold."""
-    bad = 0
+    """Print every violation (to stderr) and what the gate decided, precisely: which
+    gated experiments passed, which failed, which were over a report-only threshold
+    (noted, not gated); 1 if an experiment with gate true is over a threshold."""
     for c in comps:
         for v in c.violations:
-            tag = "FAIL" if c.experiment.gate else "note (report only)"
+            tag = "FAIL" if c.experiment.gate else "note (report only, not gated)"
             if v["value"] is None:
                 print(f"{tag}: {c.experiment.name}: {v['metric']} was not computed "
                       f"(threshold {v['threshold']:g})", file=sys.stderr)
             else:
+                pct = f"{100 * v['excess'] / v['threshold']:.0f} %" if v["threshold"] else "threshold 0"
                 print(f"{tag}: {c.experiment.name}: {v['metric']} = {v['value']:.5g} > {v['threshold']:g} "
-                      f"(over by {v['excess']:.3g}, {100 * v['excess'] / v['threshold'] if v['threshold'] else float('inf'):.0f} %)",
-                      file=sys.stderr)
-        bad += c.gated_failure
-    if bad:
-        print(f"gate: {bad} experiment(s) over threshold", file=sys.stderr)
+                      f"(over by {v['excess']:.3g}, {pct})", file=sys.stderr)
+    gated = [c for c in comps if c.experiment.gate and c.experiment.thresholds]
+    failed = [c.experiment.name for c in gated if c.violations]
+    passed = [c.experiment.name for c in gated if not c.violations]
+    noted = [c.experiment.name for c in comps if not c.experiment.gate and c.violations]
+    unchecked = [c.experiment.name for c in comps
+                 if not (c.experiment.gate and c.experiment.thresholds) and not c.violations]
+    parts = []
+    if passed:
+        parts.append(f"{len(passed)} gated experiment(s) within their thresholds ({', '.join(passed)})")
+    if noted:
+        parts.append(f"{len(noted)} report-only experiment(s) over a threshold, noted, not gated "
+                     f"({', '.join(noted)})")
+    if unchecked:
+        parts.append(f"{len(unchecked)} experiment(s) not gated ({', '.join(unchecked)})")
+    detail = "; ".join(parts)
+    if failed:
+        print(f"gate: FAILED: {len(failed)} gated experiment(s) over a threshold ({', '.join(failed)})"
+              + (f"; {detail}" if detail else ""), file=sys.stderr)
         return EXIT_GATE
-    print("gate: all experiments within their thresholds")
+    print(f"gate: passed: {detail}" if passed else f"gate: nothing gated: {detail}")
     return EXIT_OK
