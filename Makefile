@@ -52,7 +52,15 @@ test: sysdeps test-rust test-python sanitize
 # System packages the tests need: libclang (bindgen in the `fmi` crate, the
 # third-party Rust importer) and valgrind (memcheck of the C API). Installed
 # from Debian's packages when missing and we are root; otherwise a clear error.
+# chromium (headless: report.html rendered at 1280 px) likewise, but optional:
+# when it cannot be installed, that one test is skipped with a visible message.
 sysdeps:
+	@if ! command -v chromium >/dev/null; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing chromium"; apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null \
+	      || echo "note: chromium could not be installed: the report's browser test will be skipped"; \
+	  else echo "note: no chromium (e.g. sudo apt-get install chromium): the report's browser test will be skipped"; fi; \
+	fi
 	@need=""; \
 	ls /usr/lib/llvm-*/lib/libclang.so* /usr/lib/*/libclang*.so* >/dev/null 2>&1 || need="libclang-dev"; \
 	command -v valgrind >/dev/null || need="$$need valgrind"; \
@@ -82,7 +90,7 @@ conformance-long: $(FMU) venv
 	tests/sanitize/asan.sh
 
 test-python: $(FMU) venv
-	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q tests harness/tests
+	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q -rs tests harness/tests
 
 bench: $(FMU) venv
 	$(CARGO) bench --locked -p tracked_vehicle
