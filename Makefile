@@ -85,7 +85,7 @@ conformance-long: $(FMU) venv
 	TV_LIFETIME_CYCLES=100000 TV_THREAD_STEPS=4000 TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q -s \
 	  tests/test_conformance_importers.py tests/test_lifetime_cycles.py tests/test_threads_concurrent.py
 	TV_FUZZ_RANDOM=1 TV_HARNESS_FUZZ_EXAMPLES=5000 TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q \
-	  harness/tests/test_harness_fuzz_inputs.py
+	  harness/tests/test_harness_fuzz_inputs.py harness/tests/test_harness_fuzz_reconstruction.py
 	TV_FUZZ_CASES=500 TV_CYCLES=2000 tests/sanitize/valgrind.sh
 	tests/sanitize/asan.sh
 

@@ -88,6 +88,8 @@ MS_AS_S_STEP = 1.0
 MS_AS_S_ROWS = 20
 #: a measurement log that goes on this long past the last input row gets a warning
 PAST_INPUTS_S = 1.0
+#: the largest gyro bias that can be declared (rad/s): 2000 deg/s, the widest MEMS gyro range
+MAX_GYRO_BIAS = 35.0
 #: commanded motion inside a window that looks "at rest", longer than this, is a warning
 MOVING_AT_REST_S = 0.25
 
@@ -889,6 +891,9 @@ def _reconstruction(M: _Meta, data: dict, imu: Signals | None, trajectory: str) 
     if not (bias in ("stationary", "none") or _number(bias)):
         raise M.err("gyro_bias", f"reconstruction.gyro_bias must be 'stationary', 'none' or a number (rad/s), "
                                  f"got {_describe(bias)}", S)
+    if _number(bias) and abs(bias) > MAX_GYRO_BIAS:
+        raise M.err("gyro_bias", f"reconstruction.gyro_bias = {bias:g} rad/s is beyond any MEMS gyro's range "
+                                 f"(|bias| <= {MAX_GYRO_BIAS:g} rad/s = 2000 deg/s); the unit is rad/s", S)
     at_rest = M.get(rc, "at_rest", bool, True, where=S)
     return Reconstruction(method=method, stationary=stationary, lowpass_hz=lowpass, end_at_rest=end,
                           gyro_bias=bias if isinstance(bias, str) else float(bias), at_rest=at_rest)
