@@ -192,3 +192,11 @@ def test_report_from_before_the_marker_is_recognised(pose_experiment, tmp_path, 
     before = snapshot(out)
     err = refused(capsys, ["validate", meta.parent, "--reference-model", "--out", out])
     assert "data.csv" in err and snapshot(out) == before
+
+
+def test_report_folder_has_ordinary_permissions(pose_experiment, tmp_path):
+    meta = pose_experiment()
+    validate([meta.parent], out=tmp_path / "r", model=kinematic_model)
+    umask = os.umask(0o022)
+    os.umask(umask)
+    assert (tmp_path / "r").stat().st_mode & 0o777 == 0o777 & ~umask

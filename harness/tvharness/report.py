@@ -213,7 +213,9 @@ def plot_xy(path, c):
                                 f"X {np.nanmin(mx):+.3g}..{np.nanmax(mx):+.3g}, Y {np.nanmin(my):+.3g}.."
                                 f"{np.nanmax(my):+.3g} m", transform=ax.transAxes, fontsize=7, color="tab:blue",
                     bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="tab:blue", alpha=0.85))
-        ax.set_aspect("equal", adjustable="datalim")
+            ax.set_aspect("equal", adjustable="box")
+        else:
+            ax.set_aspect("equal", adjustable="datalim")
     else:
         ax.axis("equal")
     ax.legend(loc="best", fontsize=8)
@@ -488,6 +490,9 @@ def write_folder(out, command: str, fill, inputs=()) -> Path:
     try:
         res.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{res.name}.tmp-", dir=res.parent))
+        umask = os.umask(0o022)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # a folder like any other, not mkdtemp's 0700
     except OSError as e:
         raise OutputError(f"--out {out}: cannot create the report folder in {res.parent}: "
                           f"{e.strerror or e}") from None
