@@ -67,7 +67,8 @@ class ModelError(InputError):
 def _fmu_refusal(e: Exception, log: str) -> bool:
     """An error status of the FMU (not a bug of the harness): fmpy's FMICallException,
     a failed fmi2DoStep, or anything raised after the FMU logged an error."""
-    if type(e).__name__ == "FMICallException" or "fmi2" in str(e):
+    name = type(e).__name__.lower()
+    if "fmi" in name or "fmu" in name or "fmi2" in str(e):  # fmpy's FMICallException, a runner's FmuError
         return True
     return any(line.startswith(("[ERROR]", "[FATAL]")) for line in log.splitlines())
 
