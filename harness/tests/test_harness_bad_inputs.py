@@ -169,11 +169,21 @@ def test_every_fmu_parameter_is_accepted(pose_experiment, tmp_path, capsys, fmu)
     assert s["experiments"][0]["vehicle_parameter_units"]["m"] == "kg"
 
 
-def test_parameter_the_fmu_rejects_at_initialisation(pose_experiment, tmp_path, capsys, fmu):
-    """mu_y = 0 is inside the declared range, and the FMU refuses it with a logged error."""
+def test_parameter_the_fmu_rejects_at_initialisation(pose_experiment, tmp_path, fmu):
+    """mu_y = 0 is inside the declared range, and the FMU refuses it with a logged error.
+    In a process of its own, as a user runs it: fmpy's native logger proxy is one per
+    process, and the tests/ fixtures re-point it at loggers that are gone by now."""
+    import subprocess
+    import sys
     p = edit(pose_experiment(), lambda m: m["vehicle"]["parameters"].update(mu_y=0.0))
-    err = refused(capsys, tmp_path, p.parent, fmu, "the FMU refused to run experiment 'tiny'",
-                  "parameter mu_y = 0 must be a finite number > 0", "mu_y = 0.0")
+    report = previous_report(tmp_path / "report", GOOD)
+    r = subprocess.run([sys.executable, "-m", "tvharness", "validate", str(p.parent), "--fmu", fmu, "--out",
+                        str(report), "--no-progress"], capture_output=True, text=True)
+    assert r.returncode == EXIT_BAD_INPUT and "Traceback" not in r.stderr, r.stderr
+    for words in ("the FMU refused to run experiment 'tiny'", "parameter mu_y = 0 must be a finite number > 0",
+                  "mu_y = 0.0"):
+        assert words in r.stderr, (words, r.stderr)
+    assert (report / "report.html").read_text() == GOOD
 
 
 # --------------------------------------------------------------------------- time bases
