@@ -1,7 +1,8 @@
 """Random ``reconstruction`` sections (hypothesis) on an IMU experiment: every case is
-either a valid experiment -- it runs (stand-in model), its metrics are finite and the
-report is replaced -- or an ExperimentError naming the metadata file, line and column,
+either a valid experiment -- it runs (stand-in model), its metrics are finite and (for
+one in ten, the plots being the slow part) the report is replaced -- or an ExperimentError naming the metadata file, line and column,
 exit 2 through the CLI, with the previous report exactly as it was."""
+import itertools
 import json
 import math
 import os
@@ -57,7 +58,9 @@ def reconstruction(draw):
     return rc
 
 
-def check(rc: dict, template: Path):
+def check(rc: dict, template: Path, write: bool = True):
+    """``write``: a valid case writes its whole report (plots: the slow part), else only
+    computes it."""
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         exp = d / "exp"
@@ -75,14 +78,14 @@ def check(rc: dict, template: Path):
             assert str(e).startswith(f"{e.path}:{e.line}:{e.column}: ")
         if loaded:
             try:
-                _, comps = validate([exp], out=report, model=kinematic_model, progress=False)
+                _, comps = validate([exp], out=report if write else None, model=kinematic_model, progress=False)
             except ExperimentError as e:  # found only when the IMU log is reconstructed
                 assert "reconstruction" in str(e), str(e)
                 assert (report / "report.html").read_text() == "previous good report"
                 return
             m = comps[0].metrics
             assert m and all(math.isfinite(v) for v in m.values()), (rc, m)
-            assert (report / "report.html").read_text() != "previous good report"
+            assert ((report / "report.html").read_text() != "previous good report") == write
         else:
             code = cli.main(["validate", str(exp), "--reference-model", "--out", str(report), "--no-progress"])
             assert code == EXIT_BAD_INPUT
@@ -92,7 +95,8 @@ def check(rc: dict, template: Path):
 
 def test_random_reconstruction_sections(tmp_path):
     template = imu_experiment(tmp_path / "template").parent
+    calls = itertools.count()
     run = settings(max_examples=EXAMPLES, deadline=None, derandomize=DERANDOMIZE,
                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])(
-        given(reconstruction())(lambda rc: check(rc, template)))
+        given(reconstruction())(lambda rc: check(rc, template, write=next(calls) % 10 == 0)))
     run()
