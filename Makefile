@@ -85,7 +85,15 @@ test: sysdeps win64-sysdeps test-rust test-python sanitize test-win64
 # System packages the tests need: libclang (bindgen in the `fmi` crate, the
 # third-party Rust importer) and valgrind (memcheck of the C API). Installed
 # from Debian's packages when missing and we are root; otherwise a clear error.
+# chromium (headless: report.html rendered at 1280 px) likewise, but optional:
+# when it cannot be installed, that one test is skipped with a visible message.
 sysdeps:
+	@if ! command -v chromium >/dev/null; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing chromium"; apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null \
+	      || echo "note: chromium could not be installed: the report's browser test will be skipped"; \
+	  else echo "note: no chromium (e.g. sudo apt-get install chromium): the report's browser test will be skipped"; fi; \
+	fi
 	@need=""; \
 	ls /usr/lib/llvm-*/lib/libclang.so* /usr/lib/*/libclang*.so* >/dev/null 2>&1 || need="libclang-dev"; \
 	command -v valgrind >/dev/null || need="$$need valgrind"; \
@@ -110,7 +118,7 @@ conformance-long: $(FMU) venv
 	TV_LIFETIME_CYCLES=100000 TV_THREAD_STEPS=4000 TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q -s \
 	  tests/test_conformance_importers.py tests/test_lifetime_cycles.py tests/test_threads_concurrent.py
 	TV_FUZZ_RANDOM=1 TV_HARNESS_FUZZ_EXAMPLES=5000 TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q \
-	  harness/tests/test_harness_fuzz_inputs.py
+	  harness/tests/test_harness_fuzz_inputs.py harness/tests/test_harness_fuzz_reconstruction.py
 	TV_FUZZ_CASES=500 TV_CYCLES=2000 tests/sanitize/valgrind.sh
 	tests/sanitize/asan.sh
 
@@ -132,7 +140,7 @@ test-win64: win64-sysdeps
 	else echo "test-win64: SKIPPED ($(if $(filter no,$(WIN64)),WIN64=no,no Windows toolchain: see win64 above))"; fi
 
 test-python: $(FMU) venv
-	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q tests harness/tests
+	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q -rs tests harness/tests
 
 bench: $(FMU) venv
 	$(CARGO) bench --locked -p tracked_vehicle
