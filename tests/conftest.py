@@ -45,9 +45,15 @@ def vr(model_description):
     return {v.name: v.valueReference for v in model_description.modelVariables}
 
 
+#: every Log ever made: fmpy's native logger proxy is one per process and keeps pointing
+#: at the last callbacks registered, so a collected Log would leave it dangling (a segfault
+#: when an FMU logs later in the same pytest process, e.g. in the harness tests).
+_LOGS_ALIVE: list = []
+
+
 class Log:
     """A logger for FMU2Slave that keeps every message (formatted by fmpy's
-    native proxy, which expands the variadic arguments)."""
+    native proxy, which expands the variadic arguments). Kept alive for the session."""
 
     def __init__(self):
         from fmpy import calloc, free
@@ -65,6 +71,7 @@ class Log:
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(self.callbacks))
+        _LOGS_ALIVE.append(self)
 
     def _log(self, env, instance_name, status, category, message):
         dec = lambda b: b.decode("utf-8", "replace") if b is not None else None
