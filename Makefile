@@ -13,17 +13,52 @@ OUT     := out
 RUST_SOURCES := Cargo.toml Cargo.lock $(shell find fmu fmi2 fmi2-description feedthrough modelDescription tools -name '*.rs' -o -name Cargo.toml -o -name '*.html')
 
 .PHONY: all fmu venv manoeuvres report borealtc experiments test sysdeps test-rust test-python sanitize conformance-long bench clean
+.PHONY: fmu-win64 win64-toolchain win64-sysdeps test-win64 FORCE
 
 all: fmu venv manoeuvres report borealtc
 
 # --- the FMU ---------------------------------------------------------------
 # The packager builds the release cdylib and zips it with the generated
-# modelDescription.xml and documentation.
+# modelDescription.xml and documentation. When the Windows toolchain is
+# installed (`make win64-toolchain`), the FMU also gets binaries/win64, built
+# here from the same sources (tools/win64/build-dll.sh). WIN64=no: linux64
+# only; WIN64=yes: win64 required. $(FMU_PLATFORMS) records which platforms
+# the FMU has, so that installing the toolchain rebuilds it.
+WIN64         ?= auto
+WIN64_DLL     := target/win64/x86_64-pc-windows-gnu/release/tracked_vehicle.dll
+FMU_PLATFORMS := target/fmu-platforms
+
 fmu: $(FMU) $(FEEDTHROUGH)
-$(FMU): $(RUST_SOURCES)
-	$(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --out $(FMU)
+	@echo "fmu: $(FMU) has binaries for: $$(cat $(FMU_PLATFORMS))"
+$(FMU): $(FMU_PLATFORMS) $(RUST_SOURCES)
+	@if grep -q win64 $(FMU_PLATFORMS); then \
+	  tools/win64/build-dll.sh && \
+	  $(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --out $(FMU) --binary win64=$(WIN64_DLL); \
+	else \
+	  $(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --out $(FMU) && \
+	  echo "fmu: linux64 only ($(if $(filter no,$(WIN64)),WIN64=no,no Windows toolchain: \`make fmu-win64\` installs it and adds win64))"; \
+	fi
+$(FMU_PLATFORMS): FORCE
+	@mkdir -p $(@D); p=linux64; \
+	case "$(WIN64)" in \
+	  no) ;; \
+	  yes) tools/win64/install-toolchain.sh --check >&2 || { echo "WIN64=yes: run make win64-toolchain" >&2; exit 1; }; \
+	       p="linux64 win64" ;; \
+	  *) if tools/win64/install-toolchain.sh --check >/dev/null; then p="linux64 win64"; fi ;; \
+	esac; \
+	[ "$$(cat $@ 2>/dev/null)" = "$$p" ] || echo "$$p" > $@
+FORCE:
+
+# The trivial FMU (linux64): the Rust tests and the C-API benchmark.
 $(FEEDTHROUGH): $(RUST_SOURCES)
 	$(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --model Feedthrough --out $(FEEDTHROUGH)
+
+# dist/TrackedVehicle.fmu with binaries/linux64 and binaries/win64 (installs
+# the Windows toolchain from Debian's packages first, as root).
+fmu-win64: win64-toolchain
+	@$(MAKE) --no-print-directory fmu WIN64=yes
+win64-toolchain:
+	tools/win64/install-toolchain.sh
 
 # --- Python environment ----------------------------------------------------
 venv: $(VENV)/.stamp
@@ -52,12 +87,20 @@ experiments: $(FMU) venv
 	$(PY) -m tvharness generate --fmu $(FMU) --out experiments
 
 # --- tests -----------------------------------------------------------------
-test: sysdeps test-rust test-python sanitize
+test: sysdeps win64-sysdeps test-rust test-python sanitize test-win64
 
 # System packages the tests need: libclang (bindgen in the `fmi` crate, the
 # third-party Rust importer) and valgrind (memcheck of the C API). Installed
 # from Debian's packages when missing and we are root; otherwise a clear error.
+# chromium (headless: report.html rendered at 1280 px) likewise, but optional:
+# when it cannot be installed, that one test is skipped with a visible message.
 sysdeps:
+	@if ! command -v chromium >/dev/null; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing chromium"; apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null \
+	      || echo "note: chromium could not be installed: the report's browser test will be skipped"; \
+	  else echo "note: no chromium (e.g. sudo apt-get install chromium): the report's browser test will be skipped"; fi; \
+	fi
 	@need=""; \
 	ls /usr/lib/llvm-*/lib/libclang.so* /usr/lib/*/libclang*.so* >/dev/null 2>&1 || need="libclang-dev"; \
 	command -v valgrind >/dev/null || need="$$need valgrind"; \
@@ -82,12 +125,29 @@ conformance-long: $(FMU) venv
 	TV_LIFETIME_CYCLES=100000 TV_THREAD_STEPS=4000 TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q -s \
 	  tests/test_conformance_importers.py tests/test_lifetime_cycles.py tests/test_threads_concurrent.py
 	TV_FUZZ_RANDOM=1 TV_HARNESS_FUZZ_EXAMPLES=5000 TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q \
-	  harness/tests/test_harness_fuzz_inputs.py
+	  harness/tests/test_harness_fuzz_inputs.py harness/tests/test_harness_fuzz_reconstruction.py
 	TV_FUZZ_CASES=500 TV_CYCLES=2000 tests/sanitize/valgrind.sh
 	tests/sanitize/asan.sh
 
+# The Windows toolchain for test-win64, installed when we are root with apt;
+# elsewhere (or with WIN64=no) the Windows part is skipped with a message.
+win64-sysdeps:
+	@if [ "$(WIN64)" = no ]; then echo "win64: WIN64=no, the Windows part is skipped"; exit 0; fi; \
+	tools/win64/install-toolchain.sh; rc=$$?; \
+	if [ $$rc = 3 ]; then echo "win64: SKIPPED: the Windows toolchain cannot be installed here; make test runs linux64 only"; exit 0; fi; \
+	exit $$rc
+
+# The win64 binary under Wine against the linux64 binary of the same FMU
+# (tests/wine/): the paper's manoeuvres and stop-and-go with both solvers,
+# FMU states, Reset, misuse and resource URIs; about 10 s after the builds.
+test-win64: win64-sysdeps
+	@if [ "$(WIN64)" != no ] && tools/win64/install-toolchain.sh --check >/dev/null; then \
+	  $(MAKE) --no-print-directory fmu WIN64=yes && \
+	  $(PYTHON3) tests/wine/run_wine_test.py --fmu $(FMU) --work target/win64/wine-test; \
+	else echo "test-win64: SKIPPED ($(if $(filter no,$(WIN64)),WIN64=no,no Windows toolchain: see win64 above))"; fi
+
 test-python: $(FMU) $(FEEDTHROUGH) venv
-	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q tests harness/tests
+	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q -rs tests harness/tests
 
 bench: $(FMU) $(FEEDTHROUGH) venv
 	$(CARGO) bench --locked -p tracked_vehicle

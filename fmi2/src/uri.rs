@@ -2,7 +2,8 @@
 //!
 //! FMI 2.0 passes the resources directory as a URI (RFC 3986, RFC 8089).
 //! Importers send `file:///abs/path`, `file:/abs/path`,
-//! `file://localhost/abs/path`, on Windows `file:///C:/path` (also `C|`),
+//! `file://localhost/abs/path`, on Windows `file:///C:/path` (also `C|`, and
+//! `file:C:/path`, RFC 8089 appendix E.2),
 //! often with percent-escapes (`%20`). The URI is parsed by the `url` crate
 //! (WHATWG URL parsing: host, drive letters, dot segments); the path is
 //! then made for the platform: on Windows a leading drive letter gives
@@ -63,11 +64,24 @@ pub fn resource_path_for(uri: &str, style: Style) -> Result<String, String> {
         return Err(format!("resource location {uri:?} is not a file: URI"));
     }
     // "file:relative/path" would be read as "/relative/path" by the WHATWG
-    // rules; an FMU's resources are always an absolute location.
-    if !uri[scheme_end + 1..].starts_with('/') {
+    // rules; an FMU's resources are always an absolute location. On Windows
+    // "file:C:/path" (RFC 8089, appendix E.2) is one: read as file:///C:/path.
+    let rest = &uri[scheme_end + 1..];
+    let dos = style == Style::Windows
+        && rest.len() >= 2
+        && is_drive(&rest[..2])
+        && rest[2..].chars().next().is_none_or(|c| c == '/' || c == '\\');
+    if !rest.starts_with('/') && !dos {
         return Err(format!("resource location {uri:?} is not an absolute path"));
     }
-    let url = url::Url::parse(uri).map_err(|e| format!("resource location {uri:?} is not a valid URI: {e}"))?;
+    let owned;
+    let uri_to_parse = if dos {
+        owned = format!("file:///{rest}");
+        owned.as_str()
+    } else {
+        uri
+    };
+    let url = url::Url::parse(uri_to_parse).map_err(|e| format!("resource location {uri:?} is not a valid URI: {e}"))?;
     let host = url.host_str().unwrap_or("");
     let remote = !(host.is_empty() || host.eq_ignore_ascii_case("localhost"));
     if remote && style == Style::Posix {
@@ -143,6 +157,9 @@ mod tests {
         assert_eq!(windows("file:///c|/x").unwrap(), "c:/x");
         assert_eq!(windows("file://localhost/D:/data").unwrap(), "D:/data");
         assert_eq!(windows("file:/C:/x").unwrap(), "C:/x");
+        // RFC 8089, appendix E.2: a drive letter right after "file:".
+        assert_eq!(windows("file:C:/tv%20wine/resources").unwrap(), "C:/tv wine/resources");
+        assert_eq!(windows("file:c|/x").unwrap(), "c:/x");
         assert_eq!(windows("file:///C:").unwrap(), "C:/");
         assert_eq!(windows("file:///C:/").unwrap(), "C:/");
         // A UNC share.
@@ -163,7 +180,8 @@ mod tests {
         assert!(posix("").unwrap_err().contains("not a file: URI"));
         assert!(posix("file://server/share").unwrap_err().contains("remote host"));
         assert!(posix("file:relative/path").unwrap_err().contains("absolute"));
-        assert!(windows("file:C:/x").unwrap_err().contains("absolute"));
+        assert!(posix("file:C:/x").unwrap_err().contains("absolute"));
+        assert!(windows("file:Cx/x").unwrap_err().contains("absolute"));
         assert!(posix("file:///tmp/%zz").unwrap_err().contains("percent"));
         assert!(posix("file:///tmp/%2").unwrap_err().contains("percent"));
         assert!(posix("file:///tmp/%").unwrap_err().contains("percent"));

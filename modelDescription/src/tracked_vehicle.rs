@@ -26,6 +26,19 @@ fmi_enum! {
 }
 
 fmi_enum! {
+    /// Lateral resistance (`lateral_law`, docs/model.md).
+    pub enum LateralLaw {
+        /// The paper's Coulomb lateral resistance with the stiction rule of
+        /// eq (16) on v and r (eqs 10–13): the default.
+        Coulomb = 0,
+        /// Shear stress developing with the lateral shear displacement of each
+        /// contact point (Wong & Chiang 2001), eqs (18)–(23): no stiction on v
+        /// and r, continuous in (u, v, r, ω_L, ω_R), no yaw dead zone.
+        ShearDisplacement = 1,
+    }
+}
+
+fmi_enum! {
     /// Integration method (`solver`).
     pub enum SolverKind {
         /// The paper's fixed-step Bogacki–Shampine ode3 with step h.
@@ -102,6 +115,9 @@ declare_variables! {
         x0: f64 = 0.0 => "X0" @ X0 = 113, "Initial global X position", unit "m", min -1e9, max 1e9;
         y0: f64 = 0.0 => "Y0" @ Y0 = 114, "Initial global Y position", unit "m", min -1e9, max 1e9;
         psi0: f64 = 0.0 => "psi0" @ PSI0 = 115, "Initial yaw angle", unit "rad", min -1e3, max 1e3;
+        k_y: f64 = 0.006 => "k_y" @ K_Y = 122,
+            "Lateral shear deformation modulus K_y of lateral_law 1, eqs (18)-(19) (not the paper's); start: Table 1's K",
+            unit "m", min 1e-6, max 10.0;
     }
 
     /// Model and solver options.
@@ -126,6 +142,8 @@ declare_variables! {
             "Shear factor of eq (4): 0 Janosi-Hanamoto with contact length 2l (default), 1 as printed";
         solver: SolverKind = SolverKind::Default => "solver" @ SOLVER = 201,
             "0: the paper's fixed-step Bogacki-Shampine ode3 with step h; 1: the default adaptive solver (converged solution)";
+        lateral_law: LateralLaw = LateralLaw::Coulomb => "lateral_law" @ LATERAL_LAW = 202,
+            "Lateral resistance: 0 the paper's Coulomb law with stiction, eqs (10)-(13), (16) (default); 1 shear stress developing with the lateral shear displacement along each track, eqs (18)-(23) (not the paper's)";
         coupling: bool = true => "coupling" @ COUPLING = 300,
             "Eqs (1)-(2) are body-frame accelerations (u' = ax + v r, v' = ay - u r); false drops the coupling terms";
     }

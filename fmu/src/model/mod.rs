@@ -20,11 +20,14 @@
 //! read of 13 outputs cost one right-hand-side evaluation for the outputs,
 //! not 7. Nothing allocates on the success paths of get, set and do_step.
 
+pub mod deriv;
+pub mod hybrid;
+pub mod lateral;
 pub mod params;
 pub mod rhs;
 pub mod solver;
 
-pub use params::{Inputs, Options, Params, Pose, Signals, SolverKind, TractionLaw};
+pub use params::{Inputs, LateralLaw, Options, Params, Pose, Signals, SolverKind, TractionLaw};
 pub use solver::{SolverMemory, Stats};
 
 use fmi2::model::unknown_value_reference;
@@ -286,6 +289,7 @@ impl TrackedVehicle {
         for (name, v) in [("V0", p.v0), ("X0", p.x0), ("Y0", p.y0), ("psi0", p.psi0)] {
             finite(name, v)?;
         }
+        positive("k_y", p.k_y)?;
         positive("v_eps", o.v_eps)?;
         positive("r_eps", o.r_eps)?;
         positive("h", o.h)?;
