@@ -27,3 +27,28 @@ class ExperimentError(Exception):
     def __str__(self) -> str:
         col = f" (column '{self.column_name}')" if self.column_name else ""
         return f"{self.path}:{self.line}:{self.column}: {self.message}{col}"
+
+
+#: names of the fmi2Status values, for messages
+FMI2_STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
+
+
+class FmuError(RuntimeError):
+    """An FMI call failed. The message holds the FMI function, the status it returned and
+    what the FMU logged during the call (``function``, ``status``, ``log`` and ``where``
+    are kept as attributes)."""
+
+    def __init__(self, function: str, status: int | None, log=(), where: str = ""):
+        self.function = function
+        self.status = status
+        self.log = [str(m) for m in log]
+        self.where = where
+        if status is None:
+            st = "failed"
+        elif 0 <= status < len(FMI2_STATUS):
+            st = f"returned {FMI2_STATUS[status]}"
+        else:
+            st = f"returned the invalid status {status}"
+        at = f" {where}" if where else ""
+        said = "; the FMU logged: " + " | ".join(self.log) if self.log else "; the FMU logged nothing"
+        super().__init__(f"{function}{at} {st}{said}")
