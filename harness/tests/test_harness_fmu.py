@@ -98,3 +98,21 @@ def test_manoeuvres_command(fmu_path, tmp_path):
     csvs = sorted(p.name for p in tmp_path.glob("*.csv"))
     assert len(csvs) == 6 and "forward_solver0.csv" in csvs
     assert "| right | 4, 2 | 0 |" in r.stdout
+
+
+def test_the_reference_models_table_1_is_the_fmus_start_values(fmu_path):
+    from tvharness import refmodel
+    from tvharness.variables import start_values
+
+    fmu = start_values(fmu_path)
+    assert {k: fmu[k] for k in refmodel.PAPER_PARAMETERS} == refmodel.PAPER_PARAMETERS
+
+
+def test_generate_remakes_the_shipped_experiments(fmu_path, tmp_path):
+    """`make experiments` with this harness gives the shipped files byte for byte."""
+    r = subprocess.run([sys.executable, "-m", "tvharness", "generate", "--fmu", fmu_path, "--out", str(tmp_path),
+                        "--only", "paper_right", "stop_and_go"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    for f in sorted(tmp_path.iterdir()):
+        assert f.read_bytes() == (EXPERIMENTS / f.name).read_bytes(), f.name
+    assert len(list(tmp_path.iterdir())) == 8

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from . import mpu6050
-from .experiment import DEFAULT_PARAMETERS, FORMAT
+from .experiment import FORMAT
 
 SEED = 20240517
 PERTURBATION = {"m": 1.06, "I": 1.10, "mu_x": 1.15, "mu_y": 1.10}
@@ -126,17 +126,22 @@ def _write_csv(path, header, cols, fmts):
             w.writerow([fm % v for fm, v in zip(fmts, row)])
 
 
-def generate(out, model, model_label: str, seed: int = SEED, names=None) -> list[Path]:
+def generate(out, model, model_label: str, seed: int = SEED, names=None, defaults=None) -> list[Path]:
     """Write the synthetic experiments into ``out``; ``model`` follows the
-    compare.Model signature.  Returns the metadata paths."""
+    compare.Model signature; ``defaults`` are the model's parameter values that the
+    virtual vehicle perturbs (the FMU's start values; default: the paper's Table 1,
+    :data:`tvharness.refmodel.PAPER_PARAMETERS`).  Returns the metadata paths."""
     from .compare import compare
     from .experiment import load_experiment
 
+    from .refmodel import PAPER_PARAMETERS
+
+    defaults = PAPER_PARAMETERS if defaults is None else defaults
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     nominal = {"V0": 0.0}
-    virtual = {**nominal, **{k: DEFAULT_PARAMETERS[k] * f for k, f in PERTURBATION.items()}}
+    virtual = {**nominal, **{k: defaults[k] * f for k, f in PERTURBATION.items()}}
     for idx, (name, (manoeuvre, desc, segs, logged, paper)) in enumerate(EXPERIMENTS.items()):
         if names and name not in names:
             continue
@@ -173,7 +178,7 @@ def generate(out, model, model_label: str, seed: int = SEED, names=None) -> list
         else:
             t_enc = np.round(np.arange(0.0, T + 1e-9, 1.0 / ENC_RATE), 6)
             eL, eR = actuator(t_enc, cmd)
-            r = DEFAULT_PARAMETERS["r"]
+            r = defaults["r"]
             q = 2 * math.pi / 360 / (1.0 / ENC_RATE)  # 360-count encoder: speed resolution
             vL = np.round(eL / q) * q * r
             vR = np.round(eR / q) * q * r
@@ -257,21 +262,23 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from .compare import OUTPUTS
+    defaults = None
     if args.reference_model:
         from . import refmodel
-        model, label, runner = refmodel.simulate, "tvharness.refmodel (pure-Python MODEL.md)", None
+        model, label, runner = refmodel.simulate, "tvharness.refmodel (pure-Python docs/model.md)", None
     else:
         if not args.fmu:
             print("error: give --fmu or --reference-model", flush=True)
             return 2
         from .compare import fmu_model
         from .runner import FmuRunner
+        from .variables import start_values
         runner = FmuRunner(args.fmu)
         model = fmu_model(runner)
         label = f"TrackedVehicle.fmu (GUID {runner.md.guid})"
+        defaults = start_values(args.fmu)
     try:
-        paths = generate(args.out, model, label, seed=args.seed, names=args.only)
+        paths = generate(args.out, model, label, seed=args.seed, names=args.only, defaults=defaults)
     finally:
         if runner is not None:
             runner.close()

@@ -12,10 +12,32 @@ from pathlib import Path
 
 import numpy as np
 
-PAPER_MANOEUVRES = [("forward", 4.0, 4.0), ("right", 4.0, 2.0), ("left", 2.0, 4.0)]
+#: The harness's named constant-input manoeuvres, name -> (omega_L, omega_R) [rad/s]: the
+#: paper's three 10-s runs (Sec. 3, Fig. 4) and two more. ``tvharness sweep`` uses the same table.
+MANOEUVRES: dict[str, tuple[float, float]] = {
+    "forward": (4.0, 4.0),
+    "right": (4.0, 2.0),
+    "left": (2.0, 4.0),
+    "pivot_left": (-2.0, 2.0),
+    "stop": (0.0, 0.0),
+}
+#: other names of the same manoeuvres (the sweep files' names)
+ALIASES = {"right_turn": "right", "left_turn": "left"}
+#: the paper's three, in its order
+PAPER = ("forward", "right", "left")
+PAPER_MANOEUVRES = [(n, *MANOEUVRES[n]) for n in PAPER]
 DURATION = 10.0
 DT_OUT = 0.01
-FIELDS = ("X", "Y", "psi", "vx", "vy", "yaw_rate", "ax", "ay", "slip_L", "slip_R", "F_TL", "F_TR", "d_s")
+
+
+def manoeuvre(name: str) -> tuple[float, float]:
+    """(omega_L, omega_R) of a named manoeuvre (KeyError for an unknown name)."""
+    return MANOEUVRES[ALIASES.get(name, name)]
+
+
+def manoeuvre_names() -> list[str]:
+    """Every accepted name, sorted."""
+    return sorted(set(MANOEUVRES) | set(ALIASES))
 
 
 def write_csv(path, res):
@@ -43,8 +65,7 @@ def run_manoeuvres(fmu, out, duration=DURATION, dt=DT_OUT):
         solvers = [0] + ([default_solver] if default_solver not in (0, None) else [1])
         for name, wl, wr in PAPER_MANOEUVRES:
             for s in solvers:
-                res = r.simulate(t, np.full_like(t, wl), np.full_like(t, wr), params={"solver": s},
-                                 outputs=FIELDS)
+                res = r.simulate(t, np.full_like(t, wl), np.full_like(t, wr), params={"solver": s})
                 results[(name, s)] = res
                 write_csv(out / f"{name}_solver{s}.csv", res)
     fig, ax = plt.subplots(figsize=(6.5, 5))

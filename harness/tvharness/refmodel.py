@@ -1,9 +1,12 @@
-"""An independent pure-Python implementation of the model contract (MODEL.md).
+"""An independent pure-Python implementation of the model contract (docs/model.md).
 
 Not the product -- the FMU is.  It exists so that the harness can be developed and
 cross-checked without the FMU: ``simulate`` has the same signature and result as
 :func:`tvharness.runner.simulate` (minus the FMU path), integrating the right-hand
-side of MODEL.md with scipy's implicit Radau method (the traction law is stiff).
+side of docs/model.md with scipy's implicit Radau method (the traction law is stiff).
+Being a cross-check, it reads nothing from the FMU: its parameter values are the
+paper's Table 1 (:data:`PAPER_PARAMETERS`), and ``harness/tests/test_harness_fmu.py``
+checks that they are the FMU's start values.
 """
 from __future__ import annotations
 
@@ -12,7 +15,12 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .experiment import DEFAULT_PARAMETERS
+#: Table 1 of the paper and the model contract's options (docs/model.md), the reference's own
+PAPER_PARAMETERS: dict[str, float] = {
+    "r": 0.025, "A": 0.0068, "c": 0.6895, "k": 0.006, "mu_x": 0.2, "mu_y": 0.55,
+    "b": 0.0925, "l": 0.1425, "I": 0.0345, "m": 1.7, "phi": 0.5934, "g": 9.81,
+    "V0": 0.228, "X0": 0.0, "Y0": 0.0, "psi0": 0.0, "v_eps": 0.01, "r_eps": 0.01,
+}
 
 
 def _shear(i, L, K):
@@ -75,7 +83,7 @@ def rhs_factory(p: dict):
 
 def simulate(times, omega_L, omega_R, params=None, outputs=None, step=None,
              interpolation="previous", t_out=None) -> np.ndarray:
-    p = {**DEFAULT_PARAMETERS, "traction_law": 0, "coupling": True, **(params or {})}
+    p = {**PAPER_PARAMETERS, "traction_law": 0, "coupling": True, **(params or {})}
     times = np.asarray(times, float)
     wL, wR = np.asarray(omega_L, float), np.asarray(omega_R, float)
     t_out = times if t_out is None else np.asarray(t_out, float)
