@@ -119,7 +119,7 @@ def test_dask_sweep_equals_local_sweep(tmp_path, cluster):
     def loaded():
         from tvharness import sweep
 
-        return len(sweep._RUNNERS)
+        return sweep.loaded_runners()
 
     with Client(cluster, timeout="30s") as c:
         counts = c.run(loaded)

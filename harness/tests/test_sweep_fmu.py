@@ -12,10 +12,12 @@ import sys
 import time
 from pathlib import Path
 
+import psutil
 import pytest
 
 from tvh_helpers import built_fmu, same_rows
 from tvharness import sweep as sw
+from tvharness.runner import FmuRunner
 
 REPO = Path(__file__).resolve().parents[2]
 HARNESS = REPO / "harness"
@@ -39,11 +41,23 @@ m = { dist = "normal", mean = 1.7, std = 0.1, min = 1.5, max = 1.9 }
 manoeuvres = ["forward", "right_turn", "left_turn"]
 """
 
+#: long enough (seconds) that a signal lands in the middle: 240 cases of 10 s at 1-ms steps
+SLOW = SPEC.replace("samples = 3", "samples = 40").replace("duration = 2.0", "duration = 10.0") \
+           .replace("comm_step = 0.01", 'comm_step = 0.001\nstepping = "comm_step"')
 
-def write_spec(tmp_path: Path, text: str = SPEC) -> Path:
-    p = tmp_path / "s.toml"
+
+def write_spec(tmp_path: Path, text: str = SPEC, name: str = "s.toml") -> Path:
+    p = tmp_path / name
     p.write_text(text)
     return p
+
+
+def cli(*args, tmp=None, **kw) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(HARNESS) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if tmp is not None:
+        env["TMPDIR"] = str(tmp)
+    return subprocess.run([sys.executable, "-m", "tvharness", "sweep", *map(str, args)], env=env,
+                          capture_output=True, text=True, timeout=kw.pop("timeout", 300), **kw)
 
 
 def test_sweep_rows_hold_the_final_pose_of_each_case(tmp_path, fmu):
@@ -71,21 +85,37 @@ def test_reset_reuse_gives_the_same_rows_as_fresh_instances(tmp_path, fmu):
     """One instance reused through fmi2Reset must not carry state between cases."""
     spec = sw.load_spec(write_spec(tmp_path))
     cases = spec.cases()
-    ctx = sw.WorkerContext("x", fmu_path=str(fmu))
-    reused = sw.CaseRunner(fmu)
-    try:
+    with sw.CaseRunner(fmu) as reused:
         rows_reused = [reused.run(c) for c in reversed(cases)][::-1]
-    finally:
-        reused.close()
     rows_fresh = []
     for c in cases:
-        r = sw.CaseRunner(fmu)
-        try:
+        with sw.CaseRunner(fmu) as r:
             rows_fresh.append(r.run(c))
-        finally:
-            r.close()
-    assert ctx.key
     assert same_rows(rows_reused, rows_fresh)
+
+
+@pytest.mark.parametrize("solver", [0, 1])
+def test_one_step_per_case_against_one_step_per_comm_step(tmp_path, fmu, solver):
+    """The fast path (one fmi2DoStep per constant-input case) against the stepped path
+    (one per 10 ms): bit for bit with the fixed-step solver; with the default adaptive
+    solver within docs/sweep.md's tolerance, 1e-5 x max(1, |value|) (the model contract's
+    position accuracy; measured: 3.5e-6 m on 150 random cases over the input envelope)."""
+    text = SPEC.replace("[inputs]", f"solver = {solver}\n[inputs]\npairs = [[20.0, -20.0], [-13.5, 7.25]]")
+    rows = {}
+    for stepping in ("segments", "comm_step"):
+        spec = sw.load_spec(write_spec(tmp_path, text.replace("[parameters]", f'stepping = "{stepping}"\n'
+                                                                               "[parameters]")))
+        sw.run_sweep(spec, fmu, tmp_path / f"{stepping}.csv", workers=0, progress=False)
+        rows[stepping] = sw.read_results(tmp_path / f"{stepping}.csv")
+    a, b = rows["segments"], rows["comm_step"]
+    assert [r["case_id"] for r in a] == [r["case_id"] for r in b] and len(a) == 30  # same ids either way
+    if solver == 0:
+        assert same_rows(a, b)
+    else:
+        assert not same_rows(a, b)  # they do differ: the test below measures something
+        for ra, rb in zip(a, b):
+            for k in ("X", "Y", "psi", "vx", "vy", "yaw_rate", "F_TL", "F_TR"):
+                assert abs(ra[k] - rb[k]) <= 1e-5 * max(1.0, abs(rb[k])), (k, ra[k], rb[k])
 
 
 def test_two_workers_equal_in_process_and_csv_equals_parquet(tmp_path, fmu):
@@ -110,36 +140,98 @@ def test_resume_after_a_partial_run_gives_the_full_result(tmp_path, fmu):
     assert r3.n_run == 0 and r3.n_skipped == 18
 
 
-def test_killed_sweep_keeps_its_rows_and_resumes(tmp_path, fmu):
-    """SIGKILL the `sweep` command mid-run, then `--resume`: the result equals an uninterrupted run."""
-    # 600 ten-second cases: long enough (seconds) that the kill lands in the middle
-    spec_text = SPEC.replace("samples = 3", "samples = 100").replace("duration = 2.0", "duration = 10.0")
-    spec_file = write_spec(tmp_path, spec_text)
-    out = tmp_path / "k.csv"
-    env = dict(os.environ, PYTHONPATH=str(HARNESS) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    cmd = [sys.executable, "-m", "tvharness.sweep", str(spec_file), "--fmu", str(fmu),
-           "--out", str(out), "--workers", "1", "--chunk-size", "2", "--no-progress"]
-    proc = subprocess.Popen(cmd, env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+def _children(pid: int) -> list[psutil.Process]:
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            if out.exists() and out.read_text().count("\n") >= 5:
-                break
-            if proc.poll() is not None:
-                pytest.fail(f"sweep ended before it could be killed: {proc.stderr.read().decode()}")
-            time.sleep(0.02)
-        else:
-            pytest.fail("no rows written within 60 s")
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _alive(procs: list[psutil.Process]) -> list[psutil.Process]:
+    out = []
+    for p in procs:
+        try:
+            if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
+                out.append(p)
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
+def _start_slow_sweep(tmp_path, fmu, out, workers="2"):
+    spec_file = write_spec(tmp_path, SLOW)
+    env = dict(os.environ, PYTHONPATH=str(HARNESS) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               TMPDIR=str(tmp_path))
+    cmd = [sys.executable, "-m", "tvharness.sweep", str(spec_file), "--fmu", str(fmu),
+           "--out", str(out), "--workers", workers, "--chunk-size", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        if out.exists() and out.read_text().count("\n") >= 5:
+            return proc, cmd, env, spec_file
+        if proc.poll() is not None:
+            pytest.fail(f"sweep ended before it could be stopped: {proc.stderr.read()}")
+        time.sleep(0.02)
+    proc.kill()
+    pytest.fail("no rows written within 90 s")
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGKILL, -9)])
+def test_a_stopped_parent_leaves_no_worker_and_no_temporary_folder(tmp_path, fmu, sig, code):
+    """SIGINT, SIGTERM or SIGKILL of the sweep process (not of its group): its workers end
+    within seconds (a watchdog in each notices the parent is gone); the rows are kept;
+    --resume completes the sweep; the next run leaves no temporary folder."""
+    out = tmp_path / "k.csv"
+    proc, cmd, env, spec_file = _start_slow_sweep(tmp_path, fmu, out)
+    try:
+        workers = _children(proc.pid)
+        assert len([p for p in workers if "python" in p.name().lower()]) >= 2, workers
+        proc.send_signal(sig)
+        rc = proc.wait(timeout=30)
+        assert rc == code, proc.stderr.read()
+        deadline = time.monotonic() + 10
+        while _alive(workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(workers), f"workers still alive after {sig!r}: {_alive(workers)}"
+        if sig != signal.SIGKILL:
+            assert "rerun with --resume" in proc.stderr.read()
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
+        for p in _alive(_children(proc.pid)):
+            p.kill()
+        proc.stdout.close()
         proc.stderr.close()
     kept = sw.read_results(out)
-    n_total = len(sw.load_spec(spec_file).cases())
+    n_total = sw.load_spec(spec_file).n_cases()
+    assert 4 <= len(kept) < n_total
+    scratch = tmp_path / f"tvharness-sweep-{os.getuid()}"
+    left = [p for p in scratch.iterdir()] if scratch.exists() else []
+    if sig == signal.SIGKILL:
+        assert left, "a SIGKILLed sweep cannot clean up: its folder is there until the next run"
+    else:
+        assert not left, left
+    # the next run (here: the resume, --limit 0 to keep it short) removes the dead run's folder
+    done = subprocess.run(cmd + ["--resume", "--limit", "0"], env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert not list(scratch.iterdir())
+
+
+def test_killed_sweep_keeps_its_rows_and_resumes(tmp_path, fmu):
+    """SIGKILL the `sweep` command mid-run, then `--resume`: the result equals an uninterrupted run."""
+    spec_file = write_spec(tmp_path, SLOW)
+    out = tmp_path / "k.csv"
+    proc, cmd, env, _ = _start_slow_sweep(tmp_path, fmu, out, workers="1")
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        proc.stdout.close()
+        proc.stderr.close()
+    kept = sw.read_results(out)
+    n_total = sw.load_spec(spec_file).n_cases()
     assert 4 <= len(kept) < n_total
     done = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -147,6 +239,35 @@ def test_killed_sweep_keeps_its_rows_and_resumes(tmp_path, fmu):
     ref = tmp_path / "ref.csv"
     sw.run_sweep(sw.load_spec(spec_file), fmu, ref, workers=2, progress=False)
     assert same_rows(sw.read_results(out), sw.read_results(ref))
+
+
+def test_a_dying_worker_gives_error_rows_and_is_replaced(tmp_path, fmu):
+    spec = sw.load_spec(write_spec(tmp_path, SLOW))
+    out = tmp_path / "d.csv"
+    killed = []
+
+    def kill_one(info):
+        def when_rows_come():  # a worker is busy once rows are coming: kill it mid-chunk
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not (out.exists() and out.read_text().count("\n") >= 4):
+                time.sleep(0.005)
+            os.kill(info["pids"][0], signal.SIGKILL)
+            killed.append(info["pids"][0])
+        import threading
+        threading.Thread(target=when_rows_come, daemon=True).start()
+
+    res = sw.run_sweep(spec, fmu, out, workers=2, chunk_size=2, progress=False, on_start=kill_one)
+    n = spec.n_cases()
+    assert killed and res.n_run == n and 1 <= res.n_failed <= 4, (killed, res)
+    rows = sw.read_results(out)
+    bad = [r for r in rows if r["status"] != "ok"]
+    assert len(rows) == n and len(bad) == res.n_failed
+    assert all(r["status"].startswith("error: WorkerDied: the worker process ended (exit code -9)") for r in bad)
+    again = sw.run_sweep(spec, fmu, out, workers=2, resume=True, progress=False)
+    assert again.n_run == len(bad) and again.n_failed == 0
+    rows = sw.read_results(out)
+    assert len(rows) == n and all(r["status"] == "ok" for r in rows)
+    assert out.read_text().count("\n") == n + 1  # one line per case: the failed rows were replaced
 
 
 def test_experiment_rmse(tmp_path, fmu):
@@ -177,15 +298,56 @@ def test_experiment_rmse(tmp_path, fmu):
     assert rows["shifted"]["X"] == rows["same"]["X"] == pytest.approx(float(res["X"][-1]), abs=1e-9)
 
 
-def test_unknown_parameter_gives_failed_rows_not_a_crash(tmp_path, fmu):
-    spec = sw.load_spec(write_spec(tmp_path, "[parameters]\nno_such_thing = [1.0, 2.0]\n"))
-    res = sw.run_sweep(spec, fmu, tmp_path / "f.csv", workers=0, progress=False)
-    assert res.n_failed == 2
-    rows = sw.read_results(tmp_path / "f.csv")
-    assert all("no_such_thing" in r["status"] for r in rows)
-    # failed cases are not "done": a resume runs them again
-    res = sw.run_sweep(spec, fmu, tmp_path / "f.csv", workers=0, resume=True, progress=False)
-    assert res.n_run == 2
+def test_an_unknown_or_mistyped_parameter_is_refused_before_any_case_runs(tmp_path, fmu):
+    """Was: every case ran and failed ('no_such_thing' in each row). Now the definition is
+    checked against the FMU's own variables first: a message, exit 2, no output written."""
+    for text, words in (("[parameters]\nno_such_thing = [1.0, 2.0]\n", "no parameter 'no_such_thing'"),
+                        ("[parameters]\nm = true\n", "m must be a number"),
+                        ("[parameters]\ntraction_law = [0, 0.7]\n", "traction_law must be an integer"),
+                        ("[parameters]\nr = 5e-5\n", "outside its declared range"),
+                        ("[parameters]\nsolver = { dist = \"uniform\", low = 0, high = 1 }\n", "Real parameter"),
+                        ("[parameters]\nm = { dist = \"normal\", mean = 0.01, std = 0.1 }\n", "declared range"),
+                        ("[inputs]\nomega_L = [25.0]\n", "omega_L = 25.0 is outside"),
+                        ):
+        spec = sw.load_spec(write_spec(tmp_path, text))
+        with pytest.raises(sw.SweepError) as e:
+            sw.run_sweep(spec, fmu, tmp_path / "f.csv", workers=0, progress=False)
+        assert words in str(e.value)
+        assert not (tmp_path / "f.csv").exists()
+        r = cli(write_spec(tmp_path, text), "--fmu", fmu, "--out", tmp_path / "f.csv", "--workers", "0")
+        assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_error_rows_carry_the_fmus_message_and_a_retry_replaces_them(tmp_path, fmu):
+    """c = 0 with phi = 0 is within each declared range, but F_max (eq 5) = 0: the FMU refuses
+    at initialisation. The row holds what the FMU logged; the exit code is 1 with the count."""
+    spec_file = write_spec(tmp_path, "[sweep]\nduration = 1.0\n[parameters]\nc = 0.0\nphi = [0.0, 0.2]\n")
+    out = tmp_path / "e.csv"
+    r = cli(spec_file, "--fmu", fmu, "--out", out, "--workers", "0", "--no-progress")
+    assert r.returncode == 1, r.stderr
+    assert "1 of 2 cases failed" in r.stderr
+    bad = [x for x in sw.read_results(out) if x["status"] != "ok"]
+    assert len(bad) == 1 and bad[0]["phi"] == 0.0
+    assert bad[0]["status"].startswith("error: FmuError: fmi2ExitInitializationMode returned fmi2Error")
+    assert "F_max" in bad[0]["status"]  # the FMU's own words
+    for _ in range(2):  # resumes retry the failed case; it fails again and replaces its row
+        r = cli(spec_file, "--fmu", fmu, "--out", out, "--workers", "0", "--no-progress", "--resume")
+        assert r.returncode == 1 and "1 cases run (1 failed), 1 already done" in r.stdout, r.stdout + r.stderr
+        assert out.read_text().count("\n") == 3
+
+
+def test_timed_out_cases_are_retried_and_replaced_on_resume(tmp_path, fmu):
+    spec_file = write_spec(tmp_path)
+    out = tmp_path / "t.csv"
+    for _ in range(2):
+        r = cli(spec_file, "--fmu", fmu, "--out", out, "--workers", "0", "--case-timeout", "1e-9", "--no-progress",
+                *(["--resume"] if out.exists() else []))
+        assert r.returncode == 1 and "18 of 18 cases failed" in r.stderr, r.stderr
+    r = cli(spec_file, "--fmu", fmu, "--out", out, "--workers", "2", "--no-progress", "--resume")
+    assert r.returncode == 0, r.stderr
+    rows = sw.read_results(out)
+    assert len(rows) == 18 and all(x["status"] == "ok" for x in rows)
+    assert out.read_text().count("\n") == 19
 
 
 def test_cli_entry_point(tmp_path, fmu):
@@ -201,12 +363,55 @@ def test_cli_entry_point(tmp_path, fmu):
     assert ns.func(ns) == 2  # exists, no --resume
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_every_bad_input_is_a_message_with_exit_2(tmp_path, fmu):
+    spec = write_spec(tmp_path)
+    (tmp_path / "notzip.fmu").write_text("this is not a zip file")
+    (tmp_path / "bad.toml").write_text("[sweep\n")
+    (tmp_path / "dup.toml").write_text("[sweep]\nseed = 1\nseed = 2\n")
+    (tmp_path / "bad.json").write_text("{")
+    (tmp_path / "exp.toml").write_text('[experiments]\nfiles = ["nowhere.json"]\n')
+    out = tmp_path / "o.csv"
+    cases = [
+        ((spec, "--fmu", tmp_path / "notzip.fmu"), "not a readable FMU"),
+        ((spec, "--fmu", tmp_path / "none.fmu"), "not found"),
+        ((tmp_path / "none.toml", "--fmu", fmu), "not found"),
+        ((tmp_path / "bad.toml", "--fmu", fmu), "not valid TOML"),
+        ((tmp_path / "dup.toml", "--fmu", fmu), "not valid TOML"),
+        ((tmp_path / "bad.json", "--fmu", fmu), "not valid JSON"),
+        ((tmp_path / "exp.toml", "--fmu", fmu), "nowhere.json: experiment file not found"),
+        ((spec, "--fmu", fmu, "--workers", "-1"), "--workers"),
+        ((spec, "--fmu", fmu, "--chunk-size", "0"), "--chunk-size"),
+        ((spec, "--fmu", fmu, "--chunk-size", "-3"), "--chunk-size"),
+        ((spec, "--fmu", fmu, "--samples", "many"), "--samples"),
+        ((spec, "--fmu", fmu, "--case-timeout", "inf"), "--case-timeout"),
+        ((spec, "--fmu", fmu, "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--scheduler-timeout", "1"),
+         "cannot reach the Dask scheduler"),
+        ((spec, "--fmu", fmu, "--scheduler", "nonsense://x"), "cannot reach the Dask scheduler"),
+    ]
+    for args, words in cases:
+        t0 = time.monotonic()
+        r = cli(*args, "--out", out, "--no-progress", tmp=tmp_path)
+        assert r.returncode == 2, (args, r.stdout, r.stderr)
+        assert words in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
+        assert time.monotonic() - t0 < 60
+        assert not out.exists()
+    out.write_text("not mine")
+    r = cli(spec, "--fmu", fmu, "--out", out, "--no-progress")
+    assert r.returncode == 2 and "exists" in r.stderr and out.read_text() == "not mine"
+
+
 def test_harness_experiment_format(tmp_path, fmu):
     """A `tvharness-experiment/1` run (metadata + CSV): inputs changing between pose samples,
     the experiment's own parameters as the base of each case; the pose made by the harness's
     own runner is matched exactly, and a swept parameter that changes the run shows up in the RMSE."""
-    pytest.importorskip("tvharness.experiment", reason="the harness's experiment loader is not merged yet")
-    runner_mod = pytest.importorskip("tvharness.runner")
     import json
 
     import numpy as np
@@ -214,7 +419,7 @@ def test_harness_experiment_format(tmp_path, fmu):
     t_in = np.array([0.0, 0.5, 1.25, 2.0])
     wl, wr = np.array([4.0, 4.0, 1.0, 1.0]), np.array([4.0, 2.0, 3.0, 3.0])
     t_pose = np.round(np.arange(0.0, 2.0001, 0.1), 10)
-    with runner_mod.FmuRunner(str(fmu)) as r:
+    with FmuRunner(str(fmu)) as r:
         ref = r.simulate(t_in, wl, wr, params={"m": 1.8}, outputs=["X", "Y", "psi"], t_out=t_pose)
     (tmp_path / "inputs.csv").write_text(
         "t,wl,wr\n" + "".join(f"{float(a)!r},{float(b)!r},{float(c)!r}\n" for a, b, c in zip(t_in, wl, wr)))
@@ -235,7 +440,7 @@ def test_harness_experiment_format(tmp_path, fmu):
     spec = sw.load_spec(write_spec(tmp_path, '[parameters]\nmu_y = [0.55, 0.45]\n'
                                              '[experiments]\nfiles = ["zigzag.json"]\n'))
     [e] = spec.experiments
-    assert set(np.round(t_in, 12)) <= set(np.round(e.time, 12)) and e.compare.sum() == t_pose.size
+    assert set(np.round(t_in, 12)) <= set(np.round(e.plan.t, 12)) and len(e.plan.out) == t_pose.size
     sw.run_sweep(spec, fmu, tmp_path / "z.csv", workers=0, progress=False)
     rows = {r["mu_y"]: r for r in sw.read_results(tmp_path / "z.csv")}
     assert all(r["m"] == 1.8 and r["status"] == "ok" for r in rows.values())
@@ -246,19 +451,14 @@ def test_harness_experiment_format(tmp_path, fmu):
 
 def test_case_timeout_stops_a_case_and_the_instance_carries_on(tmp_path, fmu):
     case = sw.Case((("mu_y", 0.5),), 4.0, 2.0, duration=2.0)
-    fresh = sw.CaseRunner(fmu)
-    try:
+    with sw.CaseRunner(fmu, stepping="comm_step") as fresh:
         want = fresh.run(case)
-    finally:
-        fresh.close()
-    r = sw.CaseRunner(fmu, case_timeout=1e-9)
-    try:
+    with sw.CaseRunner(fmu, case_timeout=1e-9) as r:
         with pytest.raises(sw.CaseTimeout, match="at t = 0.01 s of 2 s"):
             r.run(case)
         r.case_timeout = None
+        r.stepping = "comm_step"
         assert r.run(case) == want  # reset after an aborted case: nothing carried over
-    finally:
-        r.close()
     spec = sw.load_spec(write_spec(tmp_path, "[sweep]\nduration = 2.0\ncase_timeout = 1e-9\n"
                                              "[parameters]\nmu_y = [0.5, 0.6]\n"))
     res = sw.run_sweep(spec, fmu, tmp_path / "t.csv", workers=0, progress=False)

@@ -1,54 +1,59 @@
-"""Benchmarks of the FMU through fmpy: per-call cost in a control loop, and sweep throughput.
+"""Benchmarks of the FMU from Python: the harness's runner against scipy, fmpy's control
+loop against an honest baseline, and the sweep's throughput.
 
 ``python -m tvharness bench --fmu dist/TrackedVehicle.fmu --out docs/benchmarks.md``
 
-1. The 10-s manoeuvre (the paper's right turn, 4/2 rad/s) driven step by step
-   at communication steps of 1 ms and 10 ms, the way a model-predictive
-   controller drives it with fmpy: per step ``setReal`` the two inputs,
-   ``doStep``, ``getReal`` all 13 outputs. The baseline is the *same loop on
-   the same instance* with ``doStep`` replaced by an FMI call that does no model
-   work and goes through the same fmpy layers (``fmi2SetReal`` of zero
-   variables: Python wrapper -> fmpy ``_call`` with its status check -> ctypes
-   -> the FMU's entry checks). What the baseline leaves out is the model's
-   integration, so ``(t_loop - t_baseline) / t_baseline`` is the model's share
-   of the time relative to fmpy's bare per-call overhead.
-2. The same manoeuvre in the sweep runner's tight loop (only ``fmi2DoStep`` per
-   step, through the ctypes function fmpy loaded, inputs set once), against
-   the same loop calling the zero-variable ``fmi2SetReal``.
-3. Sweep throughput: 10,000 Monte-Carlo cases (10 s, 10 ms steps) run once
-   with 1 and once with 2 local worker processes (optionally a smaller,
-   repeated comparison: ``--sweep-cases``), timed end to end (pool start-up,
-   FMU extraction and writing the Parquet file included).
-
-Timings are medians over ``--repeats`` runs, the loop and its baseline
-alternating so that both see the same machine load.
+1. **Runner vs scipy.** The paper's right turn (4/2 rad/s, 10 s) with outputs every
+   10 ms, through :meth:`tvharness.runner.FmuRunner.simulate` (all 13 outputs, and
+   X, Y, psi only), side by side with scipy's LSODA on :mod:`tvharness.refmodel`'s
+   pure-Python right-hand side of the same model, at the FMU default solver's
+   tolerances (rtol 1e-6, atol 1e-9; and at scipy's defaults, less accurate, for
+   reference). The runs alternate; medians. Also the runner's fast final-values path
+   (:meth:`~tvharness.runner.FmuRunner.final`: one ``fmi2DoStep``).
+2. **fmpy control loop.** The way a model-predictive controller drives the FMU with
+   fmpy's public API: per step ``setReal`` 2 inputs, ``doStep``, ``getReal`` 13
+   outputs. The *baseline* is the same loop where the FMU does no model work:
+   ``--baseline-fmu`` a trivial FMU (e.g. a Feedthrough FMU: its first two Real inputs
+   set, 13 reads of its Real outputs); without one, the same instance with ``doStep``
+   replaced by a zero-variable ``fmi2SetReal`` and the 13 outputs replaced by 13
+   parameters (stored values, which the FMU returns without evaluating the model).
+   The old baseline (only ``doStep`` replaced, the 13 output reads kept) is shown for
+   comparison: it counts the outputs' evaluation as fmpy overhead.
+3. **Sweep throughput.** 10,000 Monte-Carlo cases of the 10-s right turn at 10-ms
+   steps (``--big-sweep``) through :func:`tvharness.sweep.run_sweep`, with 1 and with
+   2 local worker processes, timed end to end (worker start, the FMU's extraction,
+   rows written to Parquet) and in steady state (from the first to the last chunk of
+   rows); the default stepping (one ``fmi2DoStep`` per case) and ``stepping =
+   "comm_step"`` (one ``fmi2DoStep`` per 10-ms step, the sweep's algorithm before the
+   fast path). ``--compare-with DIR`` also times another checkout's harness (``DIR``
+   holds its ``tvharness`` package) on the same sweep through the command line,
+   alternating with this one.
 """
 
 from __future__ import annotations
 
 import argparse
-import ctypes
 import datetime as _dt
 import hashlib
 import os
 import platform
 import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from . import sweep as sw
-
 MANOEUVRE = "right_turn"
 DURATION = 10.0
+DT_OUT = 0.01
+N_OUT = 13
 
 
 # ---------------------------------------------------------------------------
 # machine description
 # ---------------------------------------------------------------------------
-
 
 def machine() -> dict:
     cpu = platform.processor() or platform.machine()
@@ -62,6 +67,7 @@ def machine() -> dict:
         pass
     import fmpy
     import numpy
+    import scipy
 
     return {
         "cpu": cpu,
@@ -70,96 +76,169 @@ def machine() -> dict:
         "python": platform.python_version(),
         "fmpy": fmpy.__version__,
         "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
     }
 
 
+def _median_pair(fa, fb, repeats: int):
+    """Run ``fa`` and ``fb`` alternately ``repeats`` times (after one warm-up each); medians."""
+    fa(), fb()
+    a, b = [], []
+    for _ in range(repeats):
+        a.append(fa())
+        b.append(fb())
+    return statistics.median(a), statistics.median(b)
+
+
 # ---------------------------------------------------------------------------
-# 1 + 2: per-step cost
+# 1: the runner against scipy's LSODA on a Python right-hand side
 # ---------------------------------------------------------------------------
 
+def runner_vs_scipy(fmu: Path, repeats: int = 15) -> dict:
+    import numpy as np
+    from scipy.integrate import solve_ivp
 
-class _Loop:
-    """One instance of the FMU and the two loops with their baselines."""
+    from . import refmodel
+    from .manoeuvres import manoeuvre
+    from .runner import FmuRunner, Plan
 
-    def __init__(self, fmu_path: Path):
-        self.r = sw.CaseRunner(fmu_path)
-        f = self.r.fmu
-        self.f = f
-        self.in_vr = [self.r.vars[n].valueReference for n in sw.INPUTS]
-        self.out_vr = [self.r.vars[n].valueReference for n in sw.OUTPUTS]
-        self._vr0 = (ctypes.c_uint * 1)()
-        self._v0 = (ctypes.c_double * 1)()
-        wl, wr = sw.MANOEUVRES[MANOEUVRE]
-        self.case = sw.Case((), wl, wr, manoeuvre=MANOEUVRE, duration=DURATION)
+    wl, wr = manoeuvre(MANOEUVRE)
+    t = np.round(np.arange(0.0, DURATION + DT_OUT / 2, DT_OUT), 10)
+    uL, uR = np.full_like(t, wl), np.full_like(t, wr)
+    p = {**refmodel.PAPER_PARAMETERS, "traction_law": 0, "coupling": True}
+    f, _ = refmodel.rhs_factory(p)
+    x0 = [p["X0"], p["Y0"], p["psi0"], p["V0"], 0.0, 0.0]
+    held = (lambda _t: wl), (lambda _t: wr)
+
+    def lsoda(rtol, atol):
+        sol = solve_ivp(f, (0.0, DURATION), x0, method="LSODA", t_eval=t, args=held, rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(sol.message)
+        return sol
+
+    def timed(fn):
+        def run():
+            t0 = time.perf_counter()
+            fn()
+            return time.perf_counter() - t0
+        return run
+
+    ref = lsoda(1e-11, 1e-13)
+    out = {}
+    with FmuRunner(fmu) as r:
+        res = r.simulate(t, uL, uR)
+        fmu13, ls6 = _median_pair(timed(lambda: r.simulate(t, uL, uR)), timed(lambda: lsoda(1e-6, 1e-9)), repeats)
+        fmu3, ls3 = _median_pair(timed(lambda: r.simulate(t, uL, uR, outputs=("X", "Y", "psi"))),
+                                 timed(lambda: lsoda(1e-3, 1e-6)), repeats)
+        fin = timed(lambda: r.final(Plan.constant(wl, wr, DURATION), outputs=("X", "Y", "psi")))
+        one = statistics.median(fin() for _ in range(repeats + 1))
+    s6, s3 = lsoda(1e-6, 1e-9), lsoda(1e-3, 1e-6)
+
+    def err(x, y):
+        return float(np.hypot(x - ref.y[0], y - ref.y[1]).max())
+
+    out.update(points=len(t), fmu13=fmu13, fmu3=fmu3, fmu_final=one, lsoda6=ls6, lsoda3=ls3,
+               err_fmu=err(res["X"], res["Y"]), err_lsoda6=err(s6.y[0], s6.y[1]),
+               err_lsoda3=err(s3.y[0], s3.y[1]), nfev6=int(s6.nfev), nfev3=int(s3.nfev))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# 2: fmpy's control loop and its baseline
+# ---------------------------------------------------------------------------
+
+class _FmpyInstance:
+    """An FMU through fmpy's public API (FMU2Slave), initialized, ready to step."""
+
+    def __init__(self, path: Path):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.md = read_model_description(str(path))
+        self.dir = extract(str(path))
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="bench")
+        self.s.instantiate()
+        reals = [v for v in self.md.modelVariables if v.type == "Real"]
+        self.inputs = [v.valueReference for v in reals if v.causality == "input"][:2]
+        outs = [v.valueReference for v in reals if v.causality == "output"]
+        params = [v.valueReference for v in reals if v.causality == "parameter"]
+        if len(self.inputs) < 2 or not outs:
+            raise ValueError(f"{path}: the loop needs two Real inputs and a Real output")
+        self.outputs = [outs[i % len(outs)] for i in range(N_OUT)]
+        self.params = [params[i % len(params)] for i in range(N_OUT)] if params else self.outputs
+
+    def start(self):
+        s = self.s
+        s.reset()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
 
     def close(self):
-        self.r.close()
+        import shutil
 
-    def _start(self, h):
-        c = sw.Case((), self.case.omega_L, self.case.omega_R, duration=DURATION, comm_step=h)
-        self.r._start(c, (c.omega_L, c.omega_R), 0.0, DURATION)
-
-    def fmpy_loop(self, h: float, model: bool) -> float:
-        """Seconds for the 10-s manoeuvre: setReal, doStep (or the null call), getReal per step."""
-        f = self.f
-        n = int(round(DURATION / h))
-        self._start(h)
-        u = [self.case.omega_L, self.case.omega_R]
-        in_vr, out_vr = self.in_vr, self.out_vr
-        if model:
-            step = f.doStep
-        else:
-            set_real, comp, vr0, v0 = f.fmi2SetReal, f.component, self._vr0, self._v0
-
-            def step(t, h):  # same depth as FMU2Slave.doStep -> fmi2DoStep -> _call
-                set_real(comp, vr0, 0, v0)
-
-        t0 = time.perf_counter()
-        for i in range(n):
-            f.setReal(in_vr, u)
-            step(i * h, h)
-            f.getReal(out_vr)
-        return time.perf_counter() - t0
-
-    def tight_loop(self, h: float, model: bool) -> float:
-        """Seconds for the manoeuvre in the sweep runner's loop (one ctypes call per step)."""
-        n = int(round(DURATION / h))
-        self._start(h)
-        c = self.r._c
-        if model:
-            do = self.r._doStep
-            t0 = time.perf_counter()
-            for i in range(n):
-                if do(c, i * h, h, 1) > 1:
-                    raise sw.FmuCallError("fmi2DoStep failed")
-        else:
-            sr, vr0, v0 = self.r._setReal, self._vr0, self._v0
-            t0 = time.perf_counter()
-            for i in range(n):
-                if sr(c, vr0, 0, v0) > 1:
-                    raise sw.FmuCallError("fmi2SetReal failed")
-        return time.perf_counter() - t0
+        try:
+            self.s.terminate()
+            self.s.freeInstance()
+        finally:
+            shutil.rmtree(self.dir, ignore_errors=True)
 
 
-def per_step(fmu: Path, steps=(0.001, 0.01), repeats: int = 7) -> list[dict]:
-    loop = _Loop(fmu)
+def _fmpy_loop(inst: _FmpyInstance, h: float, u, model: bool, reads) -> float:
+    import ctypes
+
+    s = inst.s
+    n = int(round(DURATION / h))
+    inst.start()
+    in_vr = inst.inputs
+    if model:
+        step = s.doStep
+    else:
+        vr0, v0, comp, set_real = (ctypes.c_uint * 1)(), (ctypes.c_double * 1)(), s.component, s.fmi2SetReal
+
+        def step(t, dt):  # the same depth as FMU2Slave.doStep -> fmi2DoStep -> fmpy's status check
+            set_real(comp, vr0, 0, v0)
+    t0 = time.perf_counter()
+    for i in range(n):
+        s.setReal(in_vr, u)
+        step(i * h, h)
+        s.getReal(reads)
+    return time.perf_counter() - t0
+
+
+def fmpy_loop(fmu: Path, baseline_fmu: Path | None = None, steps=(0.001, 0.01), repeats: int = 7) -> list[dict]:
+    from .manoeuvres import manoeuvre
+
+    u = list(manoeuvre(MANOEUVRE))
+    inst = _FmpyInstance(fmu)
+    base = _FmpyInstance(baseline_fmu) if baseline_fmu else None
     rows = []
     try:
-        for kind in ("fmpy", "tight"):
-            fn = loop.fmpy_loop if kind == "fmpy" else loop.tight_loop
-            for h in steps:
-                fn(h, True), fn(h, False)  # warm-up
-                full, base = [], []
-                for _ in range(repeats):
-                    full.append(fn(h, True))
-                    base.append(fn(h, False))
-                tf, tb = statistics.median(full), statistics.median(base)
-                n = int(round(DURATION / h))
-                rows.append(dict(loop=kind, h=h, steps=n, t_full=tf, t_base=tb,
-                                 t_model=tf - tb, share=(tf - tb) / tb,
-                                 us_step_full=tf / n * 1e6, us_step_base=tb / n * 1e6))
+        for h in steps:
+            def full():
+                return _fmpy_loop(inst, h, u, True, inst.outputs)
+
+            def honest():
+                if base is not None:
+                    return _fmpy_loop(base, h, [0.0, 0.0], True, base.outputs)
+                return _fmpy_loop(inst, h, u, False, inst.params)
+
+            def old():
+                return _fmpy_loop(inst, h, u, False, inst.outputs)
+            full(), honest(), old()
+            a, b, c = [], [], []
+            for _ in range(repeats):
+                a.append(full())
+                b.append(honest())
+                c.append(old())
+            tf, tb, to = (statistics.median(x) for x in (a, b, c))
+            rows.append(dict(h=h, steps=int(round(DURATION / h)), t_full=tf, t_base=tb, t_old=to,
+                             share=(tf - tb) / tb, share_old=(tf - to) / to))
     finally:
-        loop.close()
+        inst.close()
+        if base is not None:
+            base.close()
     return rows
 
 
@@ -167,17 +246,16 @@ def per_step(fmu: Path, steps=(0.001, 0.01), repeats: int = 7) -> list[dict]:
 # 3: sweep throughput
 # ---------------------------------------------------------------------------
 
-
-def bench_spec(n_cases: int, seed: int = 1) -> sw.SweepSpec:
-    return sw.parse_spec({
-        "sweep": {"duration": DURATION, "comm_step": 0.01, "samples": n_cases, "seed": seed},
+def bench_definition(n_cases: int, seed: int = 1, stepping: str = "segments") -> dict:
+    return {
+        "sweep": {"duration": DURATION, "comm_step": 0.01, "samples": n_cases, "seed": seed, "stepping": stepping},
         "parameters": {
             "m": {"dist": "normal", "mean": 1.7, "std": 0.1, "min": 1.4, "max": 2.0},
             "mu_y": {"dist": "uniform", "low": 0.45, "high": 0.65},
             "V0": {"dist": "uniform", "low": 0.0, "high": 0.3},
         },
         "inputs": {"manoeuvres": [MANOEUVRE]},
-    })
+    }
 
 
 def _children_cpu() -> float:
@@ -185,133 +263,179 @@ def _children_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def _one_sweep(fmu: Path, n_cases: int, workers: int, seed: int) -> tuple[float, float]:
-    """(wall seconds, CPU seconds of the worker processes) of one sweep."""
-    spec = bench_spec(n_cases, seed)
+def _one_sweep(fmu: Path, n_cases: int, workers: int, seed: int, stepping: str) -> dict:
+    from . import sweep as sw
+
+    spec = sw.parse_spec(bench_definition(n_cases, seed, stepping))
     cpu0 = _children_cpu()
     with tempfile.TemporaryDirectory(prefix="tvbench-") as d:
+        t0 = time.perf_counter()
         res = sw.run_sweep(spec, fmu, Path(d) / "bench.parquet", workers=workers, progress=False)
+        wall = time.perf_counter() - t0
     cpu = _children_cpu() - cpu0  # the pool's processes are joined when run_sweep returns
     if res.n_failed or res.n_run != n_cases:
         raise RuntimeError(f"benchmark sweep: {res.n_failed} failed, {res.n_run}/{n_cases} run")
-    return res.wall_s, cpu
+    return dict(wall=wall, cpu=cpu, steady=res.timeline["steady_rate"], ready=res.timeline["ready"])
 
 
-def sweep_throughput(fmu: Path, n_cases: int, workers=(1, 2), repeats: int = 3, seed: int = 1) -> list[dict]:
-    """Wall time of the same sweep with each worker count, the counts alternating ``repeats`` times."""
-    walls: dict[int, list[float]] = {w: [] for w in workers}
-    cpus: dict[int, list[float]] = {w: [] for w in workers}
+def sweep_throughput(fmu: Path, n_cases: int, workers=(1, 2), repeats: int = 3, seed: int = 1,
+                     steppings=("segments",)) -> list[dict]:
+    """The same sweep with each worker count and stepping, alternating ``repeats`` times; medians."""
+    runs: dict[tuple, list[dict]] = {(s, w): [] for s in steppings for w in workers}
     for _ in range(repeats):
-        for w in workers:
-            wall, cpu = _one_sweep(fmu, n_cases, w, seed)
-            walls[w].append(wall)
-            cpus[w].append(cpu)
-    return [dict(workers=w, cases=n_cases, wall=statistics.median(v), best=min(v), runs=len(v),
-                 cpu=statistics.median(cpus[w]), rate=n_cases / statistics.median(v))
-            for w, v in walls.items()]
+        for key in runs:
+            runs[key].append(_one_sweep(fmu, n_cases, key[1], seed, key[0]))
+    out = []
+    for (s, w), v in runs.items():
+        walls = [x["wall"] for x in v]
+        out.append(dict(stepping=s, workers=w, cases=n_cases, runs=len(v), wall=statistics.median(walls),
+                        best=min(walls), cpu=statistics.median(x["cpu"] for x in v),
+                        steady=statistics.median(x["steady"] for x in v),
+                        ready=statistics.median(x["ready"] for x in v),
+                        rate=n_cases / statistics.median(walls)))
+    return out
+
+
+def cli_sweeps(fmu: Path, n_cases: int, other: Path, workers=(1, 2), repeats: int = 3, seed: int = 1) -> list[dict]:
+    """``python -m tvharness sweep`` of this checkout and of ``other`` (a folder holding a
+    ``tvharness`` package), each timed end to end as a process, alternating."""
+    import json
+
+    mine = Path(__file__).resolve().parents[1]
+    runs: dict[tuple, list[float]] = {(lbl, w): [] for lbl in ("this", "other") for w in workers}
+    with tempfile.TemporaryDirectory(prefix="tvbench-cli-") as d:
+        spec = Path(d) / "bench.json"
+        defn = bench_definition(n_cases, seed)
+        del defn["sweep"]["stepping"]  # an older harness may not know the key
+        spec.write_text(json.dumps(defn))
+        for r in range(repeats):
+            for (lbl, w) in runs:
+                out = Path(d) / f"{lbl}-{w}-{r}.parquet"
+                env = dict(os.environ, PYTHONPATH=str(mine if lbl == "this" else other))
+                cmd = [sys.executable, "-m", "tvharness", "sweep", str(spec), "--fmu", str(fmu.resolve()), "--out", str(out),
+                       "--workers", str(w), "--no-progress"]
+                t0 = time.perf_counter()
+                p = subprocess.run(cmd, env=env, cwd=d, capture_output=True, text=True)
+                runs[(lbl, w)].append(time.perf_counter() - t0)
+                if p.returncode != 0:
+                    raise RuntimeError(f"{' '.join(cmd)} (PYTHONPATH {env['PYTHONPATH']}): exit {p.returncode}\n"
+                                       f"{p.stderr[-2000:]}")
+    return [dict(which=lbl, workers=w, cases=n_cases, runs=len(v), wall=statistics.median(v), best=min(v))
+            for (lbl, w), v in runs.items()]
 
 
 # ---------------------------------------------------------------------------
 # report
 # ---------------------------------------------------------------------------
 
-
-def render(m: dict, fmu_info: dict, steps: list[dict], tp: list[dict], repeats: int, cmd: str) -> str:
+def render(m: dict, info: dict, rs: dict | None, loop: list[dict], tp: list[dict], cli: list[dict],
+           repeats: int, cmd: str, baseline: str) -> str:
     L = []
-    L.append("# Benchmarks: the FMU through fmpy")
-    L.append("")
-    L.append(f"Generated by `{cmd}` (part of `make bench`) on {m['date']}; re-run to regenerate.")
-    L.append("")
-    L.append(f"Machine: {m['cpu']}, {m['nproc']} logical CPUs, {m['os']}; Python {m['python']}, "
-             f"fmpy {m['fmpy']}, numpy {m['numpy']}. The machine may have been shared with other "
-             "jobs: figures are medians, and the loops alternate with their baselines. "
-             f"Load average (1 min) before / after the run: {m['load_before']:.2f} / {m['load_after']:.2f}.")
-    L.append("")
-    L.append(f"FMU: `{fmu_info['name']}`, sha256 `{fmu_info['sha'][:16]}…`, GUID `{fmu_info['guid']}`.")
-    L.append("")
-    L.append("## Method")
-    L.append("")
-    L.append("The question is what the model costs on top of the price of calling an FMU from Python. "
-             "fmpy ships no reference FMU, and building a trivial one would need a C toolchain at "
-             "benchmark time, so the baseline is *fmpy's own per-call overhead measured on this FMU*: "
-             "the same loop, on the same instance, with `doStep` replaced by a call that goes through "
-             "exactly the same layers (a Python method, fmpy's `_call` with its status check, ctypes "
-             "argument conversion, the FMU's entry checks) but does no model work: `fmi2SetReal` of zero "
-             "variables. The inputs are still set and all outputs still read every step, as a "
-             "model-predictive controller does. The difference between the two loops is the time spent "
-             "integrating the model; *model share* relates it to the baseline. The sweep runner's own "
-             "loop (one raw `fmi2DoStep` per step, outputs read once at the end) is shown as well: there "
-             "fmpy's wrappers are bypassed and the model dominates.")
-    L.append("")
-    L.append(f"## Per-step cost: the 10-s manoeuvre ({MANOEUVRE.replace('_', ' ')}, ω = 4/2 rad/s)")
-    L.append("")
-    L.append("Medians of %d runs. *Loop* = one communication step per iteration. *Baseline* = the same "
-             "loop on the same instance with `doStep` replaced by an FMI call of the same depth that "
-             "does no model work (`fmi2SetReal` of zero variables). *Model share* = "
-             "(loop − baseline) / baseline: what the model adds to fmpy's bare call overhead." % repeats)
-    L.append("")
-    for kind, title in (("fmpy", "fmpy control loop: `setReal` 2 inputs, `doStep`, `getReal` 13 outputs per step"),
-                        ("tight", "sweep runner loop: one `fmi2DoStep` ctypes call per step, inputs held")):
-        L.append(f"**{title}**")
-        L.append("")
-        L.append("| comm. step | steps | loop [ms] | baseline [ms] | model [ms] | model [µs/step] | model share |")
-        L.append("|---|---:|---:|---:|---:|---:|---:|")
-        for r in (r for r in steps if r["loop"] == kind):
-            L.append(f"| {r['h'] * 1e3:g} ms | {r['steps']} | {r['t_full'] * 1e3:.1f} | {r['t_base'] * 1e3:.1f} | "
-                     f"{r['t_model'] * 1e3:.1f} | {r['t_model'] / r['steps'] * 1e6:.2f} | "
-                     f"{r['share'] * 100:.0f} % |")
-        L.append("")
-    ten = next((r for r in steps if r["loop"] == "fmpy" and abs(r["h"] - 0.01) < 1e-12), None)
-    if ten is not None:
-        ok = "met" if ten["share"] < 0.20 else "NOT met"
-        L.append(f"Target (issue 4): at 10 ms steps the FMU adds under 20 % to fmpy's bare call overhead "
-                 f"in the control loop: **{ten['share'] * 100:.0f} %, {ok}**.")
-        L.append("")
+    add = L.append
+    add("# Benchmarks: the FMU from Python")
+    add("")
+    add(f"Generated by `{cmd}` (part of `make bench`) on {m['date']}; re-run to regenerate.")
+    add("")
+    add(f"Machine: {m['cpu']}, {m['nproc']} logical CPUs, {m['os']}; Python {m['python']}, fmpy {m['fmpy']}, "
+        f"numpy {m['numpy']}, scipy {m['scipy']}. The machine may be shared with other jobs: figures are "
+        "medians, and what is compared runs alternately in the same run. Load average (1 min) before / "
+        f"after the run: {m['load_before']:.2f} / {m['load_after']:.2f}.")
+    add("")
+    add(f"FMU: `{info['name']}`, sha256 `{info['sha'][:16]}…`, GUID `{info['guid']}`.")
+    add("")
+    if rs:
+        add("## The runner against scipy (a 10-s manoeuvre, outputs every 10 ms)")
+        add("")
+        add(f"The paper's right turn (4/2 rad/s, 10 s), {rs['points']} output points. "
+            "`FmuRunner.simulate` (`tvharness.runner`: one `fmi2DoStep` and one `fmi2GetReal` of the "
+            "requested outputs per output point, ctypes arrays built once) against `scipy.integrate.solve_ivp("
+            "method=\"LSODA\", t_eval=...)` on `tvharness.refmodel`'s pure-Python right-hand side of the same "
+            f"equations. Medians of {repeats} alternating runs. *Error*: the largest position error over the "
+            "run against LSODA at rtol 1e-11.")
+        add("")
+        add("| what | time [ms] | vs LSODA at the FMU's tolerances | error [m] |")
+        add("|---|---:|---:|---:|")
+        r6 = rs["lsoda6"]
+        add(f"| `FmuRunner.simulate`, all 13 outputs (default solver) | {rs['fmu13'] * 1e3:.2f} | "
+            f"{rs['fmu13'] / r6:.2f}× | {rs['err_fmu']:.1e} |")
+        add(f"| `FmuRunner.simulate`, X, Y, psi | {rs['fmu3'] * 1e3:.2f} | {rs['fmu3'] / r6:.2f}× | |")
+        add(f"| LSODA, rtol 1e-6, atol 1e-9 (the FMU default solver's), {rs['nfev6']} evaluations | "
+            f"{r6 * 1e3:.2f} | 1.00× | {rs['err_lsoda6']:.1e} |")
+        add(f"| LSODA, rtol 1e-3, atol 1e-6 (scipy's defaults), {rs['nfev3']} evaluations | "
+            f"{rs['lsoda3'] * 1e3:.2f} | {rs['lsoda3'] / r6:.2f}× | {rs['err_lsoda3']:.1e} |")
+        add(f"| `FmuRunner.final` (final values only: one `fmi2DoStep` of 10 s) | {rs['fmu_final'] * 1e3:.2f} | "
+            f"{rs['fmu_final'] / r6:.2f}× | |")
+        add("")
+        ratio = rs["fmu13"] / r6
+        add(f"Target (issue 9): the 10-s manoeuvre with 10-ms output through the runner at most 0.5× LSODA "
+            f"on the Python right-hand side: **{ratio:.2f}×, {'met' if ratio <= 0.5 else 'NOT met'}**.")
+        add("")
+    if loop:
+        add("## fmpy control loop: what the model adds to fmpy's call overhead")
+        add("")
+        add("Per step, through fmpy's public `FMU2Slave` API: `setReal` of the 2 inputs, `doStep`, `getReal` of "
+            f"13 outputs; the 10-s right turn. *Baseline*: {baseline} *Old baseline*: the same instance with only "
+            "`doStep` replaced (it keeps the 13 output reads, whose evaluation is model work). *Model share* = "
+            f"(loop − baseline) / baseline. Medians of {repeats} alternating runs.")
+        add("")
+        add("| comm. step | steps | loop [ms] | baseline [ms] | model share | old baseline [ms] | share vs old baseline |")
+        add("|---|---:|---:|---:|---:|---:|---:|")
+        for r in loop:
+            add(f"| {r['h'] * 1e3:g} ms | {r['steps']} | {r['t_full'] * 1e3:.1f} | {r['t_base'] * 1e3:.1f} | "
+                f"{r['share'] * 100:.0f} % | {r['t_old'] * 1e3:.1f} | {r['share_old'] * 100:.0f} % |")
+        add("")
     if tp:
-        L.append("## Sweep throughput")
-        L.append("")
-        L.append("Monte-Carlo cases of the 10-s manoeuvre at 10 ms communication steps (m, mu_y, V0 "
-                 "sampled), `tvharness.sweep.run_sweep` with local worker processes, timed end to end: "
-                 "pool start-up, one FMU extraction per worker, rows written to Parquet. The worker "
-                 "counts alternate. *Worker CPU* is the user + system time of the worker processes: "
-                 "when it stays the same with 2 workers, the work is split without overhead; *CPUs used* = "
-                 "worker CPU / wall: a speed-up below 2× with CPUs used below 2 means the CPUs were "
-                 "not both free (other jobs on the machine).")
-        L.append("")
-        L.append("| workers | cases | runs | wall, median [s] | wall, best [s] | cases/s (median) | "
-                 "speed-up vs 1 worker (median / best) | worker CPU, median [s] | CPUs used |")
-        L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-        one = {r["cases"]: r for r in tp if r["workers"] == 1}
-        base = {k: r["rate"] for k, r in one.items()}
+        add("## Sweep throughput")
+        add("")
+        add("Monte-Carlo cases of the 10-s right turn at 10-ms communication steps (m, mu_y, V0 sampled), "
+            "`tvharness.sweep.run_sweep` with local worker processes, timed end to end (worker start, the FMU "
+            "loaded in each worker, rows written to Parquet) and in steady state (cases per second once every worker is "
+            "ready; *ready*: seconds until then). *stepping*: `segments` (the default: one `fmi2DoStep` per case) "
+            "or `comm_step` (one `fmi2DoStep` per 10 ms, as the sweep ran before the fast path). The runs "
+            "alternate. *CPUs used* = worker CPU time / wall time: below 2 with 2 workers means the CPUs were "
+            "not both free (other jobs on the machine).")
+        add("")
+        add("| stepping | workers | cases | runs | wall, median [s] | wall, best [s] | cases/s (median) | "
+            "speed-up vs 1 worker | ready [s] | steady-state cases/s | steady-state speed-up | worker CPU [s] | "
+            "CPUs used |")
+        add("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        one = {(r["stepping"], r["cases"]): r for r in tp if r["workers"] == 1}
         for r in tp:
-            o = one.get(r["cases"])
-            su = f"{o['wall'] / r['wall']:.2f}× / {o['best'] / r['best']:.2f}×" if o else "–"
-            L.append(f"| {r['workers']} | {r['cases']} | {r['runs']} | {r['wall']:.2f} | {r['best']:.2f} | "
-                     f"{r['rate']:.0f} | {su} | {r['cpu']:.2f} | {r['cpu'] / r['wall']:.2f} |")
-        L.append("")
-        pair = [r for r in tp if r["cases"] in base and r["workers"] == 2]
-        pair.sort(key=lambda r: -r["cases"])  # the largest sweep decides
-        if pair:
-            s = pair[0]["rate"] / base[pair[0]["cases"]]
-            b = one[pair[0]["cases"]]["best"] / pair[0]["best"]
-            used = pair[0]["cpu"] / pair[0]["wall"]
-            note = ""
-            if s < 1.8 and used < 1.8:
-                o = one[pair[0]["cases"]]
-                note = (f" Inconclusive on this run: the 2 workers got {used:.2f} CPUs on average (other jobs "
-                        f"were using the machine), and their CPU time ({pair[0]['cpu']:.1f} s) is "
-                        f"{pair[0]['cpu'] / o['cpu']:.2f}× that of 1 worker ({o['cpu']:.1f} s), i.e. "
-                        "the work itself splits without overhead; re-run `make bench` on an idle machine.")
-            L.append(f"Target: 2 workers at least 1.8× faster than 1: **{s:.2f}× (medians), {b:.2f}× (best runs), "
-                     f"{'met' if s >= 1.8 else 'NOT met'}** (on {m['nproc']} logical CPUs).{note}")
-        big = [r for r in tp if r["cases"] >= 10000 and r["workers"] > 1] or [r for r in tp if r["cases"] >= 10000]
-        if big:
-            b = big[-1]
-            L.append(f"Target: 10,000 ten-second cases at 10 ms steps in under 2 minutes: "
-                     f"**{b['wall']:.1f} s with {b['workers']} workers, {'met' if b['wall'] < 120 else 'NOT met'}** "
-                     "(measured directly; the same sweep from the command line: `time python -m tvharness "
-                     "sweep sweeps/throughput_10k.toml --fmu dist/TrackedVehicle.fmu --out out/10k.parquet`).")
-        L.append("")
+            o = one.get((r["stepping"], r["cases"]))
+            su = f"{o['wall'] / r['wall']:.2f}×" if o else "–"
+            ss = f"{r['steady'] / o['steady']:.2f}×" if o else "–"
+            add(f"| {r['stepping']} | {r['workers']} | {r['cases']} | {r['runs']} | {r['wall']:.2f} | {r['best']:.2f} | "
+                f"{r['rate']:.0f} | {su} | {r['ready']:.2f} | {r['steady']:.0f} | {ss} | {r['cpu']:.2f} | {r['cpu'] / r['wall']:.2f} |")
+        add("")
+        seg = {r["workers"]: r for r in tp if r["stepping"] == "segments" and r["cases"] == max(x["cases"] for x in tp)}
+        old = {r["workers"]: r for r in tp if r["stepping"] == "comm_step" and r["cases"] == max(x["cases"] for x in tp)}
+        if 1 in seg and 2 in seg:
+            e2e = seg[1]["wall"] / seg[2]["wall"]
+            st = seg[2]["steady"] / seg[1]["steady"]
+            add(f"Target (issue 9): 2 workers at least 1.85× faster than 1: **{e2e:.2f}× end to end, "
+                f"{st:.2f}× in steady state** (on {m['nproc']} logical CPUs; CPUs used by the 2 workers: "
+                f"{seg[2]['cpu'] / seg[2]['wall']:.2f}).")
+        if 1 in seg and 1 in old:
+            add(f"One worker, the fast path against the stepped path in this run: "
+                f"**{old[1]['wall'] / seg[1]['wall']:.2f}×** faster ({old[1]['wall']:.2f} s → {seg[1]['wall']:.2f} s).")
+        add("")
+    if cli:
+        add("## Against another checkout, through the command line")
+        add("")
+        add("`python -m tvharness sweep` on the same definition, each run a new process timed end to end "
+            "(interpreter start and imports included), this checkout and the other alternating.")
+        add("")
+        add("| harness | workers | cases | runs | wall, median [s] | wall, best [s] |")
+        add("|---|---:|---:|---:|---:|---:|")
+        for r in cli:
+            add(f"| {r['which']} | {r['workers']} | {r['cases']} | {r['runs']} | {r['wall']:.2f} | {r['best']:.2f} |")
+        add("")
+        by = {(r["which"], r["workers"]): r for r in cli}
+        for w in sorted({r["workers"] for r in cli}):
+            if ("this", w) in by and ("other", w) in by:
+                add(f"- {w} worker(s): this checkout **{by[('other', w)]['wall'] / by[('this', w)]['wall']:.2f}×** "
+                    "faster than the other (medians).")
+        add("")
     return "\n".join(L)
 
 
@@ -323,17 +447,19 @@ def fmu_info(fmu: Path) -> dict:
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("bench", help="benchmark the FMU through fmpy and the sweep throughput",
+    p = subparsers.add_parser("bench", help="benchmark the FMU from Python (runner, fmpy loop, sweep)",
                               description=__doc__.split("\n\n")[0])
     p.add_argument("--fmu", default=os.environ.get("TV_FMU", "dist/TrackedVehicle.fmu"))
     p.add_argument("--out", default=None, help="write the Markdown tables here (e.g. docs/benchmarks.md)")
-    p.add_argument("--repeats", type=int, default=7)
-    p.add_argument("--sweep-cases", type=int, default=0,
-                   help="cases of an extra, repeated 1-vs-2-workers comparison (default 0: none)")
-    p.add_argument("--sweep-repeats", type=int, default=3, help="runs of each worker count, alternating")
-    p.add_argument("--big-sweep", type=int, default=10000,
-                   help="cases of the large sweep, run once with 1 worker and once with --big-workers (0: skip)")
-    p.add_argument("--big-workers", type=int, default=None, help="default: the number of CPUs")
+    p.add_argument("--repeats", type=int, default=15, help="alternating runs of the per-run benchmarks")
+    p.add_argument("--baseline-fmu", default=None,
+                   help="a trivial FMU (two Real inputs, Real outputs) as the fmpy loop's baseline")
+    p.add_argument("--big-sweep", type=int, default=10000, help="cases of the sweep benchmark (0: skip)")
+    p.add_argument("--sweep-repeats", type=int, default=3, help="runs of each sweep configuration, alternating")
+    p.add_argument("--sweep-workers", type=int, default=None, help="the parallel worker count (default: CPUs)")
+    p.add_argument("--no-stepped", action="store_true", help="skip the stepping = comm_step sweeps")
+    p.add_argument("--compare-with", default=None,
+                   help="a folder holding another checkout's tvharness package: time its sweep command too")
     p.set_defaults(func=main)
     return p
 
@@ -343,27 +469,48 @@ def main(args: argparse.Namespace) -> int:
     if not fmu.is_file():
         print(f"bench: FMU {fmu} not found (make fmu)", file=sys.stderr)
         return 2
+    base = Path(args.baseline_fmu) if args.baseline_fmu else None
+    if base is not None and not base.is_file():
+        print(f"bench: baseline FMU {base} not found", file=sys.stderr)
+        return 2
+    if args.compare_with and not (Path(args.compare_with) / "tvharness").is_dir():
+        print(f"bench: {args.compare_with} holds no tvharness package", file=sys.stderr)
+        return 2
     m = machine()
     m["date"] = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     info = fmu_info(fmu)
     print(f"machine: {m}", file=sys.stderr)
     m["load_before"] = os.getloadavg()[0]
-    steps = per_step(fmu, repeats=args.repeats)
-    tp = []
-    if args.sweep_cases > 0:
-        tp += sweep_throughput(fmu, args.sweep_cases, (1, 2), repeats=args.sweep_repeats)
-        print(f"sweep: {tp[-2:]}", file=sys.stderr)
+    rs = runner_vs_scipy(fmu, repeats=args.repeats)
+    print(f"runner vs scipy: {rs}", file=sys.stderr)
+    loop = fmpy_loop(fmu, base, repeats=max(1, args.repeats // 2))
+    print(f"fmpy loop: {loop}", file=sys.stderr)
+    tp, cli = [], []
+    nw = args.sweep_workers or os.cpu_count() or 1
+    workers = (1, nw) if nw > 1 else (1,)
     if args.big_sweep > 0:
-        nw = args.big_workers or os.cpu_count() or 1
-        tp += sweep_throughput(fmu, args.big_sweep, (1, nw) if nw > 1 else (1,), repeats=1, seed=2)
-        print(f"sweep: {tp[-2:]}", file=sys.stderr)
+        steppings = ("segments",) if args.no_stepped else ("segments", "comm_step")
+        tp = sweep_throughput(fmu, args.big_sweep, workers, repeats=args.sweep_repeats, seed=2, steppings=steppings)
+        print(f"sweep: {tp}", file=sys.stderr)
+        if args.compare_with:
+            cli = cli_sweeps(fmu, args.big_sweep, Path(args.compare_with).resolve(), workers,
+                             repeats=args.sweep_repeats, seed=2)
+            print(f"cli: {cli}", file=sys.stderr)
     m["load_after"] = os.getloadavg()[0]
     cmd = f"python -m tvharness bench --fmu {args.fmu}" + (f" --out {args.out}" if args.out else "")
-    for opt, default in (("repeats", 7), ("sweep_cases", 0), ("sweep_repeats", 3), ("big_sweep", 10000),
-                         ("big_workers", None)):
+    for opt, default in (("repeats", 15), ("baseline_fmu", None), ("big_sweep", 10000), ("sweep_repeats", 3),
+                         ("sweep_workers", None), ("compare_with", None)):
         if getattr(args, opt) != default:
             cmd += f" --{opt.replace('_', '-')} {getattr(args, opt)}"
-    text = render(m, info, steps, tp, args.repeats, cmd)
+    if args.no_stepped:
+        cmd += " --no-stepped"
+    baseline = (f"the same loop on `{base.name}` (a trivial FMU: its first two Real inputs set, 13 reads of its "
+                "Real outputs)." if base is not None else
+                "the same loop on the same instance with `doStep` replaced by an FMI call of the same depth that "
+                "does no model work (`fmi2SetReal` of zero variables) and the 13 outputs replaced by 13 parameters "
+                "(stored values: reading them evaluates nothing). Pass `--baseline-fmu` a trivial FMU (a "
+                "Feedthrough FMU) to measure against one instead.")
+    text = render(m, info, rs, loop, tp, cli, args.repeats, cmd, baseline)
     print(text)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,631 @@
+"""Running a sweep: cases on the harness's FMU driver, in local worker processes or on Dask.
+
+- :class:`CaseRunner` runs :class:`~.spec.Case` objects on one
+  :class:`tvharness.runner.FmuRunner` (one FMU instance, ``fmi2Reset`` between
+  cases). A constant-input case takes the runner's fast path: one ``fmi2DoStep``
+  for the whole duration and one read of the outputs (``stepping = "segments"``,
+  the default), or one ``fmi2DoStep`` per ``comm_step`` (``stepping = "comm_step"``,
+  and always when a ``case_timeout`` is set, which is checked between steps). An
+  experiment case is run through the same plan ``validate`` uses.
+- Local workers (:class:`LocalPool`): ``spawn``-ed processes, each connected to the
+  parent by its own pipe, each loading the FMU the parent extracted once and keeping
+  one instance. Cases travel as index ranges of the case space, rows come back as
+  columns. A worker notices that its parent is gone (the pipe closes, and a watchdog
+  thread polls ``os.getppid()``) and exits: SIGINT, SIGTERM or SIGKILL of the parent
+  leave no worker behind. A worker that dies gives its chunk's cases error rows and is
+  replaced.
+- Dask (``scheduler=``): the same chunks as tasks; the job (FMU bytes, case space) is
+  scattered once; each worker process keeps one :class:`CaseRunner` per job.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Sequence
+
+from ..errors import FmuError
+from ..runner import BadFmuError, CaseTimeout, FmuRunner, Plan
+from .results import RowWriter
+from .scratch import Scratch
+from .spec import (MAX_CHUNK, RMSE_COLUMNS, Case, SweepError, SweepSpec, check_chunk_size, check_spec,
+                   load_spec)
+
+MAX_WORKERS = 256
+#: worker processes replaced at most this many times per sweep (a crashing FMU)
+MAX_RESPAWNS = 20
+#: seconds between the workers' checks that their parent is alive
+WATCHDOG_S = 0.2
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM: stop, keep the rows written so far."""
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+# ---------------------------------------------------------------------------
+# Cases on the FMU driver
+# ---------------------------------------------------------------------------
+
+class CaseRunner:
+    """Runs cases on one FMU instance (a :class:`tvharness.runner.FmuRunner`).
+
+    ``spec`` provides the experiments of experiment cases; ``outputs`` default to all
+    of the FMU's outputs. ``run(case)`` returns the case's outputs (final values) and,
+    for an experiment, ``rmse_*``; a failure raises (FmuError, CaseTimeout, ValueError).
+    """
+
+    def __init__(self, fmu_path, spec: SweepSpec | None = None, case_timeout: float | None = None,
+                 stepping: str = "segments", outputs: Sequence[str] | None = None,
+                 unzip_dir=None, extracted: bool = False):
+        self.fmu = FmuRunner(fmu_path, instance_name="sweep", unzip_dir=unzip_dir, extracted=extracted)
+        self.outputs = tuple(self.fmu.outputs if outputs is None else outputs)
+        self.spec = spec
+        self.case_timeout = case_timeout
+        self.stepping = stepping
+
+    def close(self) -> None:
+        self.fmu.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def run(self, case: Case) -> dict:
+        if case.experiment is not None:
+            return self._run_experiment(case)
+        h = case.comm_step
+        stepped = h is not None and (self.stepping == "comm_step" or self.case_timeout is not None)
+        if stepped:
+            p = Plan.constant(case.omega_L, case.omega_R, case.duration, comm_step=h)
+        else:  # the stepped run's end, n * comm_step, in one step
+            d = case.duration if h is None else max(1, round(case.duration / h)) * h
+            p = Plan.constant(case.omega_L, case.omega_R, d)
+        return self.fmu.final(p, params=case.params, outputs=self.outputs, timeout=self.case_timeout,
+                              merge=False)
+
+    def _run_experiment(self, case: Case) -> dict:
+        from ..metrics import rmse, wrap
+
+        if self.spec is None:
+            raise SweepError(f"experiment {case.experiment!r}: this runner has no sweep definition")
+        e = self.spec.experiment(case.experiment)
+        if e.digest != case.experiment_digest:
+            raise SweepError(f"experiment {case.experiment!r} differs from the one of this case")
+        sim = self.fmu.run(e.plan, params=case.params, outputs=("X", "Y", "psi"), timeout=self.case_timeout)
+        row = self.fmu.read(self.outputs)
+        dX, dY = sim["X"] - e.X, sim["Y"] - e.Y
+        row["rmse_X"] = rmse(e.X, sim["X"])
+        row["rmse_Y"] = rmse(e.Y, sim["Y"])
+        row["rmse_pos"] = rmse((dX * dX + dY * dY) ** 0.5, 0.0)
+        row["rmse_psi"] = math.nan if e.psi is None else rmse(wrap(e.psi - sim["psi"]), 0.0)
+        return row
+
+
+def _status(exc: BaseException) -> str:
+    return f"error: {type(exc).__name__}: {exc}"
+
+
+def run_cases(runner: CaseRunner, spec: SweepSpec, indices: Iterable[int], columns: Sequence[str]):
+    """Run the cases ``indices`` of ``spec``; their rows as columns ``({column: [...]}, n)``.
+    A failing case gives a row with its status (the error and the FMU's message)."""
+    cols: dict[str, list] = {c: [] for c in columns}
+    n = 0
+    for i in indices:
+        case = spec.case(i)
+        row = case.columns()
+        try:
+            row.update(runner.run(case))
+            row["status"] = "ok"
+        except (FmuError, CaseTimeout, ValueError) as exc:
+            row["status"] = _status(exc)
+        except Exception as exc:  # noqa: BLE001 - reported in the case's row
+            row["status"] = _status(exc)
+        for c, lst in cols.items():
+            lst.append(row.get(c))
+        n += 1
+    return cols, n
+
+
+# ---------------------------------------------------------------------------
+# The job: what a worker needs
+# ---------------------------------------------------------------------------
+
+@dataclass
+class Job:
+    spec: SweepSpec
+    columns: list[str]
+    outputs: tuple[str, ...]
+    fmu_sha: str
+    fmu_path: str | None = None        # local: the FMU file ...
+    unzip_dir: str | None = None       # ... and the folder the parent extracted it to
+    fmu_bytes: bytes | None = field(default=None, repr=False)  # Dask: the FMU itself
+    case_timeout: float | None = None
+    stepping: str = "segments"
+
+    @property
+    def key(self) -> str:
+        exps = ",".join(e.digest for e in self.spec.experiments)
+        return f"{self.fmu_sha}:{self.case_timeout}:{self.stepping}:{exps}"
+
+
+def _file_sha(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------------------
+# Local worker processes
+# ---------------------------------------------------------------------------
+
+def _watch_parent(ppid: int) -> None:
+    def watch():
+        while True:
+            time.sleep(WATCHDOG_S)
+            if os.getppid() != ppid:
+                os._exit(0)
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+def _worker_main(conn, ppid: int) -> None:
+    """A local worker: get the job, then run index chunks until told to stop or the parent is gone."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent decides
+    if os.getppid() != ppid:
+        os._exit(0)
+    _watch_parent(ppid)
+    try:
+        msg = conn.recv()
+    except (EOFError, OSError):
+        os._exit(0)
+    if msg[0] != "job":
+        os._exit(1)
+    job: Job = msg[1]
+    try:
+        runner = CaseRunner(job.fmu_path, job.spec, job.case_timeout, job.stepping, job.outputs,
+                            unzip_dir=job.unzip_dir, extracted=True)
+    except BaseException as e:  # noqa: BLE001 - reported to the parent
+        try:
+            conn.send(("error", _status(e)))
+        finally:
+            os._exit(1)
+    conn.send(("ready", os.getpid()))
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            os._exit(0)
+        if msg[0] == "stop":
+            break
+        _, cid, indices = msg
+        cols, n = run_cases(runner, job.spec, indices, job.columns)
+        try:
+            conn.send(("rows", cid, cols, n))
+        except (EOFError, OSError):
+            os._exit(0)
+    runner.close()
+    conn.close()
+
+
+class _Worker:
+    """One worker process. Its arguments are small (the job follows through the pipe), so
+    that starting it does not wait for the interpreter to come up: workers boot in parallel."""
+
+    def __init__(self, ctx, job: Job):
+        self.conn, child = ctx.Pipe(duplex=True)
+        self.proc = ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True,
+                                name="tvharness-sweep-worker")
+        self.proc.start()
+        child.close()
+        self.inflight: dict[int, Sequence[int]] = {}
+        self.ready = False
+        self.job = job
+        self.sent = False
+
+    def send_job(self) -> None:
+        if not self.sent:
+            self.sent = True
+            self.conn.send(("job", self.job))
+
+
+class LocalPool:
+    """``n`` spawned worker processes running chunks of ``job`` (see the module doc)."""
+
+    def __init__(self, n: int, job: Job):
+        import multiprocessing as mp
+
+        self.job = job
+        self._ctx = mp.get_context("spawn")
+        self.workers = [_Worker(self._ctx, job) for _ in range(n)]
+        self.respawns = 0
+        self.t_ready = None  # perf_counter() when every worker had reported ready
+        for w in self.workers:
+            try:
+                w.send_job()
+            except (EOFError, OSError):
+                pass  # dead already: replaced in run()
+
+    def pids(self) -> list[int]:
+        return [w.proc.pid for w in self.workers]
+
+    def run(self, chunks: Iterator[Sequence[int]], take, dead_rows, prefetch: int = 2) -> None:
+        """Feed ``chunks`` to the workers; ``take(cols, n)`` for every finished chunk,
+        ``dead_rows(indices, why)`` for the chunks of a worker that died."""
+        from multiprocessing.connection import wait
+
+        cid = 0
+        pending = True
+
+        def feed(w: _Worker):
+            nonlocal cid, pending
+            while pending and w.ready and len(w.inflight) < prefetch:
+                try:
+                    ch = next(chunks)
+                except StopIteration:
+                    pending = False
+                    return
+                cid += 1
+                w.inflight[cid] = ch
+                w.conn.send(("run", cid, ch))
+
+        while True:
+            busy = [w for w in self.workers if w.inflight or not w.ready]
+            if not pending and not busy:
+                return
+            if not busy and pending:  # every worker idle: should not happen, feed them
+                for w in self.workers:
+                    feed(w)
+                continue
+            ready = set(wait([w.conn for w in self.workers] + [w.proc.sentinel for w in self.workers]))
+            for w in list(self.workers):
+                dead = False
+                if w.conn in ready or w.proc.sentinel in ready:
+                    try:
+                        while w.conn.poll():
+                            msg = w.conn.recv()
+                            if msg[0] == "ready":
+                                w.ready = True
+                                if self.t_ready is None and all(x.ready for x in self.workers):
+                                    self.t_ready = time.perf_counter()
+                            elif msg[0] == "rows":
+                                del w.inflight[msg[1]]
+                                take(msg[2], msg[3])
+                            elif msg[0] == "error":
+                                raise SweepError(f"a worker process could not start: {msg[1]}")
+                    except (EOFError, OSError):
+                        dead = True
+                    if w.proc.sentinel in ready and not w.proc.is_alive():
+                        dead = True
+                if not dead:
+                    try:
+                        feed(w)
+                    except (EOFError, OSError):
+                        dead = True
+                if dead:
+                    w.proc.join(5.0)
+                    self._replace(w, dead_rows)
+
+    def _replace(self, w: _Worker, dead_rows) -> None:
+        code = w.proc.exitcode
+        why = f"the worker process ended (exit code {code}) while running this chunk"
+        for ch in w.inflight.values():
+            dead_rows(ch, why)
+        w.inflight.clear()
+        w.conn.close()
+        i = self.workers.index(w)
+        if self.respawns >= MAX_RESPAWNS:
+            raise SweepError(f"worker processes died {self.respawns + 1} times (last exit code {code}); stopped")
+        self.respawns += 1
+        self.workers[i] = _Worker(self._ctx, self.job)
+        self.workers[i].send_job()
+
+    def close(self, graceful: bool) -> None:
+        for w in self.workers:
+            if graceful and w.proc.is_alive():
+                try:
+                    w.conn.send(("stop",))
+                except (EOFError, OSError):
+                    pass
+        deadline = time.monotonic() + (5.0 if graceful else 0.0)
+        for w in self.workers:
+            if graceful:
+                w.proc.join(max(0.0, deadline - time.monotonic()))
+            if w.proc.is_alive():
+                w.proc.terminate()
+        for w in self.workers:
+            w.proc.join(2.0)
+            if w.proc.is_alive():
+                w.proc.kill()
+                w.proc.join()
+            w.conn.close()
+
+
+# ---------------------------------------------------------------------------
+# Dask
+# ---------------------------------------------------------------------------
+
+_RUNNERS: dict[str, tuple[CaseRunner, Any]] = {}
+
+
+def loaded_runners() -> int:
+    """How many CaseRunners this process keeps for Dask jobs (one per job)."""
+    return len(_RUNNERS)
+
+
+def run_chunk(job: Job, indices: Sequence[int]):
+    """A Dask task: run cases ``indices`` of ``job`` on this process's runner for the job."""
+    entry = _RUNNERS.get(job.key)
+    if entry is None:
+        scratch = Scratch("dask")
+        path = scratch.path / f"{job.fmu_sha[:12]}.fmu"
+        path.write_bytes(job.fmu_bytes)
+        runner = CaseRunner(path, job.spec, job.case_timeout, job.stepping, job.outputs,
+                            unzip_dir=scratch.path / "fmu")
+        entry = _RUNNERS[job.key] = (runner, scratch)
+    return run_cases(entry[0], job.spec, indices, job.columns)
+
+
+def connect(address: str, timeout: float):
+    """A dask.distributed Client of ``address``, or a SweepError within ``timeout`` seconds."""
+    try:
+        from distributed import Client
+    except ImportError as e:  # pragma: no cover - pinned in requirements.txt
+        raise SweepError(f"--scheduler needs dask.distributed ({e})") from None
+    try:
+        return Client(address, timeout=f"{timeout}s")
+    except (OSError, TimeoutError, ValueError, TypeError) as e:
+        raise SweepError(f"cannot reach the Dask scheduler at {address!r} within {timeout:g} s "
+                         f"({type(e).__name__}: {e})") from None
+
+
+def _run_dask(client, job: Job, chunks: Iterator[Sequence[int]], take) -> None:
+    from distributed import as_completed
+
+    with client:
+        n_threads = sum(client.nthreads().values()) or 1
+        [job_f] = client.scatter([job], broadcast=True, hash=False)
+        futs = as_completed()
+        inflight = []
+
+        def submit() -> bool:
+            try:
+                ch = next(chunks)
+            except StopIteration:
+                return False
+            f = client.submit(run_chunk, job_f, ch, pure=False)
+            inflight.append(f)
+            futs.add(f)
+            return True
+
+        for _ in range(4 * n_threads):
+            if not submit():
+                break
+        try:
+            for f in futs:
+                inflight.remove(f)
+                cols, n = f.result()
+                take(cols, n)
+                submit()
+        except BaseException:
+            client.cancel(inflight)
+            raise
+
+
+# ---------------------------------------------------------------------------
+# The driver
+# ---------------------------------------------------------------------------
+
+@dataclass
+class SweepResult:
+    out: Path
+    n_cases: int
+    n_skipped: int
+    n_run: int
+    n_failed: int
+    wall_s: float
+    interrupted: bool = False
+    signal: int | None = None
+    #: seconds from the start until every worker was ready, and the steady-state rate: cases per
+    #: second from the first chunk of rows after that to the last chunk (NaN if too few chunks)
+    timeline: dict = field(default_factory=dict)
+
+    @property
+    def rate(self) -> float:
+        return self.n_run / self.wall_s if self.wall_s > 0 else math.nan
+
+
+def _auto_chunk(n_cases: int, n_parallel: int) -> int:
+    """About 8 chunks per worker (load balance at the end), at most 50 cases (progress, loss on a kill)."""
+    return max(1, min(50, math.ceil(n_cases / (8 * max(n_parallel, 1)))))
+
+
+def check_workers(v) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_WORKERS:
+        raise SweepError(f"workers must be an integer in [0, {MAX_WORKERS}], got {v!r}")
+    return v
+
+
+def run_sweep(
+    spec: SweepSpec | str | os.PathLike,
+    fmu: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    chunk_size: int | None = None,
+    progress: bool = True,
+    limit: int | None = None,
+    connect_timeout: float = 10.0,
+    on_start=None,
+) -> SweepResult:
+    """Run every case of ``spec`` that ``out`` does not already hold.
+
+    ``workers``: local worker processes (default: the number of CPUs; 0 runs in this
+    process). ``scheduler``: a ``dask.distributed`` scheduler address, used instead of
+    the local pool (``connect_timeout`` seconds to reach it). ``limit``: run at most
+    this many of the missing cases (then stop, as an interrupted sweep would).
+    ``on_start(info)``: called once the workers are started (``info["pids"]``).
+    Everything is checked before the first case runs; a bad input is a SweepError.
+    """
+    fmu = Path(fmu)
+    if not fmu.is_file():
+        raise SweepError(f"FMU {fmu} not found")
+    if not isinstance(spec, SweepSpec):
+        spec = load_spec(spec)
+    check_spec(spec, fmu)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    check_workers(workers)
+    chunk_size = chunk_size if chunk_size is not None else spec.chunk_size
+    if chunk_size is not None:
+        check_chunk_size(chunk_size)
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 0):
+        raise SweepError(f"limit must be an integer >= 0, got {limit!r}")
+    if not (isinstance(connect_timeout, (int, float)) and 0 < connect_timeout < math.inf):
+        raise SweepError(f"the scheduler timeout must be a number > 0, got {connect_timeout!r}")
+    n_cases = spec.n_cases()
+
+    t0 = time.perf_counter()
+    scratch = Scratch("run")
+    runner = writer = pool = bar = client = None
+    n_run = n_failed = n_skipped = 0
+    interrupted, signum, ok = False, None, False
+    timeline: dict = {}
+    arrivals: list[tuple[float, int]] = []
+    try:
+        try:
+            runner = CaseRunner(fmu, spec, spec.case_timeout, spec.stepping, unzip_dir=scratch.path / "fmu")
+        except (BadFmuError, FmuError) as e:
+            raise SweepError(str(e)) from None
+        outputs = runner.outputs
+        columns = spec.columns(outputs)
+        if scheduler:
+            client = connect(scheduler, connect_timeout)
+        writer = RowWriter(out, columns, resume=resume, types=spec.column_types(outputs))
+        job = Job(spec, columns, outputs, _file_sha(fmu), fmu_path=str(fmu.resolve()),
+                  unzip_dir=runner.fmu.unzip_dir, case_timeout=spec.case_timeout, stepping=spec.stepping)
+        if client is not None:  # remote workers get the FMU itself
+            job.fmu_path = job.unzip_dir = None
+            job.fmu_bytes = fmu.read_bytes()
+        if not scheduler and workers > 0:
+            pool = LocalPool(workers, job)  # they start while the parent prepares the rest
+            if on_start is not None:
+                on_start({"pids": pool.pids()})
+
+        done = writer.done
+        n_todo_est = n_cases - len(done)
+        size = chunk_size or _auto_chunk(n_todo_est, workers if not scheduler else 8)
+
+        def todo() -> Iterator[int]:
+            nonlocal n_skipped
+            taken = 0
+            if not done:
+                stop = n_cases if limit is None else min(n_cases, limit)
+                yield from range(stop)
+                return
+            for i in range(n_cases):
+                if limit is not None and taken >= limit:
+                    return
+                if spec.case(i).id in done:
+                    n_skipped += 1
+                    continue
+                taken += 1
+                yield i
+
+        def chunks() -> Iterator[Sequence[int]]:
+            it = todo()
+            while True:
+                block = []
+                for i in it:
+                    block.append(i)
+                    if len(block) >= size:
+                        break
+                if not block:
+                    return
+                if block[-1] - block[0] == len(block) - 1:
+                    yield range(block[0], block[-1] + 1)
+                else:
+                    yield block
+
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=n_cases, initial=0, unit="case", dynamic_ncols=True, smoothing=0.1,
+                       file=sys.stderr)
+
+        def take(cols: dict, n: int) -> None:
+            nonlocal n_run, n_failed
+            arrivals.append((time.perf_counter() - t0, n))
+            writer.write_columns(cols, n)
+            n_run += n
+            n_failed += sum(s != "ok" for s in cols["status"])
+            if bar is not None:
+                bar.n = n_run + n_skipped
+                bar.refresh()
+
+        def dead_rows(indices, why: str) -> None:
+            rows = []
+            for i in indices:
+                row = spec.case(i).columns()
+                row["status"] = f"error: WorkerDied: {why}"
+                rows.append(row)
+            take({c: [r.get(c) for r in rows] for c in columns}, len(rows))
+
+        if client is not None:
+            _run_dask(client, job, chunks(), take)
+        elif pool is not None:
+            pool.run(chunks(), take, dead_rows)
+        else:
+            for ch in chunks():
+                take(*run_cases(runner, spec, ch, columns))
+        ok = True
+    except KeyboardInterrupt as e:
+        interrupted = True
+        signum = getattr(e, "signum", signal.SIGINT)
+    finally:
+        try:
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN) if threading.current_thread() is threading.main_thread() else None
+        except ValueError:
+            old = None
+        try:
+            if pool is not None:
+                pool.close(graceful=ok)
+            if bar is not None:
+                bar.close()
+            if client is not None:
+                try:
+                    client.close()
+                except Exception:  # noqa: BLE001
+                    pass
+            if writer is not None:
+                if not ok and not interrupted and n_run == 0:
+                    writer.abort()  # a failed start writes nothing (a resumed output stays as it was)
+                else:
+                    writer.close(complete=ok and n_skipped + n_run == n_cases)
+            if runner is not None:
+                runner.close()
+            scratch.close()
+        finally:
+            if old is not None:
+                signal.signal(signal.SIGINT, old)
+    wall = time.perf_counter() - t0
+    ready = pool.t_ready - t0 if pool is not None and pool.t_ready else (arrivals[0][0] if arrivals else 0.0)
+    after = [(t, n) for t, n in arrivals if t > ready]
+    timeline.update(ready=ready, steady_rate=(sum(n for _, n in after[1:]) / (after[-1][0] - after[0][0])
+                                              if len(after) > 2 and after[-1][0] > after[0][0] else math.nan))
+    return SweepResult(Path(out), n_cases, n_skipped, n_run, n_failed, wall, interrupted, signum, timeline)
