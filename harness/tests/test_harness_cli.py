@@ -1,4 +1,3 @@
-import importlib
 import subprocess
 import sys
 
@@ -14,16 +13,13 @@ def test_subcommand_registry_lists_every_command():
     assert sorted(choices) == sorted(cli.SUBCOMMANDS)
 
 
-def test_missing_dependency_inside_a_subcommand_is_not_swallowed(monkeypatch):
-    real = importlib.import_module
-
-    def fake(name, *a, **k):
-        if name == "tvharness.sweep":
-            raise ModuleNotFoundError("No module named 'dask_thing'", name="dask_thing")
-        return real(name, *a, **k)
-    monkeypatch.setattr(cli.importlib, "import_module", fake)
-    with pytest.raises(ModuleNotFoundError, match="dask_thing"):
-        cli.build_parser()
+def test_missing_dependency_inside_a_subcommand_is_not_swallowed():
+    """The subcommands are imported statically: a broken one stops the CLI with its ImportError
+    (it used to be skipped when the module itself was missing)."""
+    code = ("import sys; sys.modules['tvharness.sweep'] = None\n"
+            "try:\n    import tvharness.cli\nexcept ImportError as e:\n    print('ImportError', e)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith("ImportError") and "tvharness.sweep" in r.stdout, r
 
 
 def test_python_m_help():

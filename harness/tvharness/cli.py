@@ -1,30 +1,26 @@
 """Command line: ``python -m tvharness <command>`` or ``tvharness <command>``.
 
-Subcommands are modules of this package listed in :data:`SUBCOMMANDS`; each exposes
-``add_parser(subparsers)``, which registers its parser and sets ``func`` (taking the
-parsed args, returning the exit code).  A listed module that does not exist yet is
-skipped; any other import error propagates.
+Subcommands are the modules of this package in :data:`MODULES` (imported statically:
+a missing dependency is an ImportError at start, never a silently missing command);
+each exposes ``add_parser(subparsers)``, which registers its parser and sets ``func``
+(taking the parsed args, returning the exit code).
 """
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
-SUBCOMMANDS = ["manoeuvres", "validate", "generate", "borealtc", "sweep", "bench"]
+from . import bench, borealtc, generate, manoeuvres, sweep, validate
+
+MODULES = {"manoeuvres": manoeuvres, "validate": validate, "generate": generate,
+           "borealtc": borealtc, "sweep": sweep, "bench": bench}
+SUBCOMMANDS = list(MODULES)
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tvharness", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-    for name in SUBCOMMANDS:
-        modname = f"{__package__}.{name}"
-        try:
-            mod = importlib.import_module(modname)
-        except ModuleNotFoundError as e:
-            if e.name == modname:
-                continue
-            raise
+    for mod in MODULES.values():
         mod.add_parser(sub)
     return p
 
