@@ -245,6 +245,20 @@ def plan(times, omega_L, omega_R, step=None, interpolation="previous", t_out=Non
 # The driver
 # ---------------------------------------------------------------------------
 
+def describe(fmu_path) -> tuple:
+    """``(fmpy model description, {name: tvharness.variables.Variable})`` of a co-simulation
+    FMU, or :class:`BadFmuError`."""
+    try:
+        from fmpy import read_model_description
+        md = read_model_description(str(fmu_path))
+        variables = tv.variables(fmu_path)
+    except Exception as e:  # noqa: BLE001 - a zip error, a bad XML, ...
+        raise BadFmuError(f"{fmu_path}: not a readable FMU ({type(e).__name__}: {e})") from None
+    if md.coSimulation is None:
+        raise BadFmuError(f"{fmu_path}: not a co-simulation FMU")
+    return md, variables
+
+
 _V, _D, _I, _S = ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_size_t
 _PROTOTYPES = {
     "fmi2Instantiate": ([ctypes.c_char_p, _I, ctypes.c_char_p, ctypes.c_char_p, _V, _I, _I], _V),
@@ -269,23 +283,18 @@ class FmuRunner:
     ``unzip_dir``: extract into this (empty or absent) folder instead of a private
     temporary one; it is removed by :meth:`close` either way, unless ``extracted``:
     then ``unzip_dir`` already holds the extracted FMU (shared with other processes,
-    read only) and is left as it is.
+    read only) and is left as it is. ``description``: the FMU's ``(model description,
+    variables)`` as :func:`describe` returns them, to skip reading them again (a worker
+    process gets them from its parent).
     """
 
     def __init__(self, fmu_path, instance_name: str = "tvharness", unzip_dir=None,
-                 extracted: bool = False):
+                 extracted: bool = False, description=None):
         self.fmu_path = Path(fmu_path)
         if not self.fmu_path.is_file():
             raise FileNotFoundError(f"FMU not found: {self.fmu_path}")
-        try:
-            from fmpy import extract, read_model_description
-            self.md = read_model_description(str(self.fmu_path))
-            self.vars: dict[str, tv.Variable] = tv.variables(self.fmu_path)
-        except Exception as e:  # noqa: BLE001 - a zip error, a bad XML, ...
-            raise BadFmuError(f"{self.fmu_path}: not a readable FMU ({type(e).__name__}: {e})") from None
-        if self.md.coSimulation is None:
-            raise BadFmuError(f"{self.fmu_path}: not a co-simulation FMU")
-        self.outputs = tv.outputs(self.fmu_path)
+        self.md, self.vars = describe(self.fmu_path) if description is None else description
+        self.outputs = [v.name for v in self.vars.values() if v.causality == "output"]
         self._name = instance_name
         if extracted and unzip_dir is None:
             raise ValueError("extracted=True needs the unzip_dir")
@@ -301,6 +310,7 @@ class FmuRunner:
         _SINKS[self._sink_id] = self.log
         try:
             if not extracted:
+                from fmpy import extract
                 extract(str(self.fmu_path), unzipdir=self._unzip)
             self._load()
             self._instantiate()

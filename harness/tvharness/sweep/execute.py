@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
 from ..errors import FmuError
-from ..runner import BadFmuError, CaseTimeout, FmuRunner, Plan
+from ..runner import BadFmuError, CaseTimeout, FmuRunner, Plan, describe
 from .results import RowWriter
 from .scratch import Scratch
 from .spec import (MAX_CHUNK, RMSE_COLUMNS, Case, SweepError, SweepSpec, check_chunk_size, check_spec,
@@ -65,8 +65,9 @@ class CaseRunner:
 
     def __init__(self, fmu_path, spec: SweepSpec | None = None, case_timeout: float | None = None,
                  stepping: str = "segments", outputs: Sequence[str] | None = None,
-                 unzip_dir=None, extracted: bool = False):
-        self.fmu = FmuRunner(fmu_path, instance_name="sweep", unzip_dir=unzip_dir, extracted=extracted)
+                 unzip_dir=None, extracted: bool = False, description=None):
+        self.fmu = FmuRunner(fmu_path, instance_name="sweep", unzip_dir=unzip_dir, extracted=extracted,
+                             description=description)
         self.outputs = tuple(self.fmu.outputs if outputs is None else outputs)
         self.spec = spec
         self.case_timeout = case_timeout
@@ -152,6 +153,7 @@ class Job:
     fmu_bytes: bytes | None = field(default=None, repr=False)  # Dask: the FMU itself
     case_timeout: float | None = None
     stepping: str = "segments"
+    description: Any = field(default=None, repr=False)  # the FMU's (model description, variables)
 
     @property
     def key(self) -> str:
@@ -197,7 +199,7 @@ def _worker_main(conn, ppid: int) -> None:
     job: Job = msg[1]
     try:
         runner = CaseRunner(job.fmu_path, job.spec, job.case_timeout, job.stepping, job.outputs,
-                            unzip_dir=job.unzip_dir, extracted=True)
+                            unzip_dir=job.unzip_dir, extracted=True, description=job.description)
     except BaseException as e:  # noqa: BLE001 - reported to the parent
         try:
             conn.send(("error", _status(e)))
@@ -237,9 +239,18 @@ class _Worker:
         self.sent = False
 
     def send_job(self) -> None:
+        """Send the job from a thread: the send blocks until the new interpreter reads it, and
+        the parent has its own preparation to do meanwhile. Nothing else is sent to the
+        worker before it answers "ready", so the thread is the pipe's only writer until then."""
         if not self.sent:
             self.sent = True
-            self.conn.send(("job", self.job))
+
+            def send():
+                try:
+                    self.conn.send(("job", self.job))
+                except (EOFError, OSError):
+                    pass  # dead already: noticed through its sentinel
+            threading.Thread(target=send, name="tvharness-sweep-job", daemon=True).start()
 
 
 class LocalPool:
@@ -254,10 +265,7 @@ class LocalPool:
         self.respawns = 0
         self.t_ready = None  # perf_counter() when every worker had reported ready
         for w in self.workers:
-            try:
-                w.send_job()
-            except (EOFError, OSError):
-                pass  # dead already: replaced in run()
+            w.send_job()
 
     def pids(self) -> list[int]:
         return [w.proc.pid for w in self.workers]
@@ -508,24 +516,35 @@ def run_sweep(
     timeline: dict = {}
     arrivals: list[tuple[float, int]] = []
     try:
+        from fmpy import extract
+
         try:
-            runner = CaseRunner(fmu, spec, spec.case_timeout, spec.stepping, unzip_dir=scratch.path / "fmu")
-        except (BadFmuError, FmuError) as e:
+            description = describe(fmu)
+            unzip = scratch.path / "fmu"
+            extract(str(fmu), unzipdir=str(unzip))
+        except BadFmuError as e:
             raise SweepError(str(e)) from None
-        outputs = runner.outputs
+        except Exception as e:  # noqa: BLE001 - a damaged zip
+            raise SweepError(f"{fmu}: cannot extract the FMU ({type(e).__name__}: {e})") from None
+        outputs = tuple(v.name for v in description[1].values() if v.causality == "output")
         columns = spec.columns(outputs)
         if scheduler:
             client = connect(scheduler, connect_timeout)
         writer = RowWriter(out, columns, resume=resume, types=spec.column_types(outputs))
-        job = Job(spec, columns, outputs, _file_sha(fmu), fmu_path=str(fmu.resolve()),
-                  unzip_dir=runner.fmu.unzip_dir, case_timeout=spec.case_timeout, stepping=spec.stepping)
+        job = Job(spec, columns, outputs, _file_sha(fmu), fmu_path=str(fmu.resolve()), unzip_dir=str(unzip),
+                  case_timeout=spec.case_timeout, stepping=spec.stepping, description=description)
         if client is not None:  # remote workers get the FMU itself
             job.fmu_path = job.unzip_dir = None
             job.fmu_bytes = fmu.read_bytes()
-        if not scheduler and workers > 0:
-            pool = LocalPool(workers, job)  # they start while the parent prepares the rest
+        elif workers > 0:
+            pool = LocalPool(workers, job)  # they start while this process prepares the rest
             if on_start is not None:
                 on_start({"pids": pool.pids()})
+        try:  # this process's own instance: runs the cases with --workers 0, checks the FMU otherwise
+            runner = CaseRunner(fmu, spec, spec.case_timeout, spec.stepping, outputs, unzip_dir=unzip,
+                                extracted=True, description=description)
+        except (BadFmuError, FmuError) as e:
+            raise SweepError(str(e)) from None
 
         done = writer.done
         n_todo_est = n_cases - len(done)
