@@ -464,3 +464,15 @@ def test_case_timeout_stops_a_case_and_the_instance_carries_on(tmp_path, fmu):
     res = sw.run_sweep(spec, fmu, tmp_path / "t.csv", workers=0, progress=False)
     assert res.n_failed == 2
     assert all(r["status"].startswith("error: CaseTimeout") for r in sw.read_results(tmp_path / "t.csv"))
+
+
+def test_limit_1_on_a_three_million_sample_definition(tmp_path, fmu):
+    """Issue 8: 94 s and 2 GB before the first case. Now the draws are made (3e6 floats) and
+    the first case runs; no list of cases is built."""
+    spec_file = write_spec(tmp_path, '[sweep]\nduration = 1.0\nsamples = 3000000\n'
+                                     '[parameters]\nm = { dist = "uniform", low = 1.5, high = 2.0 }\n')
+    r = cli(spec_file, "--fmu", fmu, "--out", tmp_path / "l.csv", "--limit", "1", "--workers", "0", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    assert "1 cases run (0 failed), 0 already done, 3000000 in the sweep" in r.stdout
+    [row] = sw.read_results(tmp_path / "l.csv")
+    assert row["status"] == "ok" and 1.5 <= row["m"] <= 2.0

@@ -49,7 +49,7 @@ import time as _time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 from . import variables as tv
 from .errors import FmuError

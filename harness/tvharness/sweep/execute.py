@@ -33,7 +33,7 @@ from ..errors import FmuError
 from ..runner import BadFmuError, CaseTimeout, FmuRunner, Plan, describe
 from .results import RowWriter
 from .scratch import Scratch
-from .spec import (MAX_CHUNK, RMSE_COLUMNS, Case, SweepError, SweepSpec, check_chunk_size, check_spec,
+from .spec import (Case, SweepError, SweepSpec, check_chunk_size, check_spec,
                    load_spec)
 
 MAX_WORKERS = 256

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import itertools
 import json
 import math
 import os
@@ -778,12 +777,3 @@ def check_spec(spec: SweepSpec, fmu, where: str = "sweep") -> None:
         for k, v in e.params:
             coerce(param(k), v, f"experiment {e.name}: parameter {k}")
 
-
-def chunked(it, size: int):
-    """Lists of up to ``size`` items of ``it``."""
-    it = iter(it)
-    while True:
-        block = list(itertools.islice(it, size))
-        if not block:
-            return
-        yield block
