@@ -221,6 +221,7 @@ def _worker_main(conn, ppid: int) -> None:
             os._exit(0)
     runner.close()
     conn.close()
+    os._exit(0)  # nothing left to flush: skip the interpreter's teardown, the parent is waiting
 
 
 class _Worker:
