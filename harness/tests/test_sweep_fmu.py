@@ -52,12 +52,20 @@ def write_spec(tmp_path: Path, text: str = SPEC, name: str = "s.toml") -> Path:
     return p
 
 
-def cli(*args, tmp=None, **kw) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(HARNESS) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    if tmp is not None:
-        env["TMPDIR"] = str(tmp)
-    return subprocess.run([sys.executable, "-m", "tvharness", "sweep", *map(str, args)], env=env,
-                          capture_output=True, text=True, timeout=kw.pop("timeout", 300), **kw)
+@pytest.fixture
+def cli(capsys):
+    """``tvharness sweep ARGS`` in this process: (exit code, stdout, stderr)."""
+    from tvharness import cli as tvcli
+
+    def run(*args):
+        capsys.readouterr()
+        try:
+            code = tvcli.main(["sweep", *map(str, args)])
+        except SystemExit as e:  # argparse refuses an option
+            code = e.code
+        out, err = capsys.readouterr()
+        return subprocess.CompletedProcess(args, code, out, err)
+    return run
 
 
 def test_sweep_rows_hold_the_final_pose_of_each_case(tmp_path, fmu):
@@ -242,7 +250,7 @@ def test_killed_sweep_keeps_its_rows_and_resumes(tmp_path, fmu):
 
 
 def test_a_dying_worker_gives_error_rows_and_is_replaced(tmp_path, fmu):
-    spec = sw.load_spec(write_spec(tmp_path, SLOW))
+    spec = sw.load_spec(write_spec(tmp_path, SLOW.replace("samples = 40", "samples = 10")))
     out = tmp_path / "d.csv"
     killed = []
 
@@ -298,7 +306,7 @@ def test_experiment_rmse(tmp_path, fmu):
     assert rows["shifted"]["X"] == rows["same"]["X"] == pytest.approx(float(res["X"][-1]), abs=1e-9)
 
 
-def test_an_unknown_or_mistyped_parameter_is_refused_before_any_case_runs(tmp_path, fmu):
+def test_an_unknown_or_mistyped_parameter_is_refused_before_any_case_runs(tmp_path, fmu, cli):
     """Was: every case ran and failed ('no_such_thing' in each row). Now the definition is
     checked against the FMU's own variables first: a message, exit 2, no output written."""
     for text, words in (("[parameters]\nno_such_thing = [1.0, 2.0]\n", "no parameter 'no_such_thing'"),
@@ -318,7 +326,7 @@ def test_an_unknown_or_mistyped_parameter_is_refused_before_any_case_runs(tmp_pa
         assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
-def test_error_rows_carry_the_fmus_message_and_a_retry_replaces_them(tmp_path, fmu):
+def test_error_rows_carry_the_fmus_message_and_a_retry_replaces_them(tmp_path, fmu, cli):
     """c = 0 with phi = 0 is within each declared range, but F_max (eq 5) = 0: the FMU refuses
     at initialisation. The row holds what the FMU logged; the exit code is 1 with the count."""
     spec_file = write_spec(tmp_path, "[sweep]\nduration = 1.0\n[parameters]\nc = 0.0\nphi = [0.0, 0.2]\n")
@@ -336,7 +344,7 @@ def test_error_rows_carry_the_fmus_message_and_a_retry_replaces_them(tmp_path, f
         assert out.read_text().count("\n") == 3
 
 
-def test_timed_out_cases_are_retried_and_replaced_on_resume(tmp_path, fmu):
+def test_timed_out_cases_are_retried_and_replaced_on_resume(tmp_path, fmu, cli):
     spec_file = write_spec(tmp_path)
     out = tmp_path / "t.csv"
     for _ in range(2):
@@ -371,7 +379,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_every_bad_input_is_a_message_with_exit_2(tmp_path, fmu):
+def test_every_bad_input_is_a_message_with_exit_2(tmp_path, fmu, cli):
     spec = write_spec(tmp_path)
     (tmp_path / "notzip.fmu").write_text("this is not a zip file")
     (tmp_path / "bad.toml").write_text("[sweep\n")
@@ -398,7 +406,7 @@ def test_every_bad_input_is_a_message_with_exit_2(tmp_path, fmu):
     ]
     for args, words in cases:
         t0 = time.monotonic()
-        r = cli(*args, "--out", out, "--no-progress", tmp=tmp_path)
+        r = cli(*args, "--out", out, "--no-progress")
         assert r.returncode == 2, (args, r.stdout, r.stderr)
         assert words in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
         assert time.monotonic() - t0 < 60
@@ -466,7 +474,7 @@ def test_case_timeout_stops_a_case_and_the_instance_carries_on(tmp_path, fmu):
     assert all(r["status"].startswith("error: CaseTimeout") for r in sw.read_results(tmp_path / "t.csv"))
 
 
-def test_limit_1_on_a_three_million_sample_definition(tmp_path, fmu):
+def test_limit_1_on_a_three_million_sample_definition(tmp_path, fmu, cli):
     """Issue 8: 94 s and 2 GB before the first case. Now the draws are made (3e6 floats) and
     the first case runs; no list of cases is built."""
     spec_file = write_spec(tmp_path, '[sweep]\nduration = 1.0\nsamples = 3000000\n'

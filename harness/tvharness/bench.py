@@ -329,7 +329,7 @@ def cli_sweeps(fmu: Path, n_cases: int, other: Path, workers=(1, 2), repeats: in
 # ---------------------------------------------------------------------------
 
 def render(m: dict, info: dict, rs: dict | None, loop: list[dict], tp: list[dict], cli: list[dict],
-           repeats: int, cmd: str, baseline: str) -> str:
+           repeats: int, cmd: str, baseline: str, other: str = "the other checkout") -> str:
     L = []
     add = L.append
     add("# Benchmarks: the FMU from Python")
@@ -422,8 +422,9 @@ def render(m: dict, info: dict, rs: dict | None, loop: list[dict], tp: list[dict
     if cli:
         add("## Against another checkout, through the command line")
         add("")
-        add("`python -m tvharness sweep` on the same definition, each run a new process timed end to end "
-            "(interpreter start and imports included), this checkout and the other alternating.")
+        add(f"`python -m tvharness sweep` on the same definition (the 10,000 Monte-Carlo cases above), each "
+            "run a new process timed end to end (interpreter start and imports included), this checkout and "
+            f"*other* = {other} alternating.")
         add("")
         add("| harness | workers | cases | runs | wall, median [s] | wall, best [s] |")
         add("|---|---:|---:|---:|---:|---:|")
@@ -460,6 +461,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--no-stepped", action="store_true", help="skip the stepping = comm_step sweeps")
     p.add_argument("--compare-with", default=None,
                    help="a folder holding another checkout's tvharness package: time its sweep command too")
+    p.add_argument("--compare-label", default=None,
+                   help="what the other checkout is, for the report (e.g. 'commit 9079c6a')")
     p.set_defaults(func=main)
     return p
 
@@ -499,7 +502,7 @@ def main(args: argparse.Namespace) -> int:
     m["load_after"] = os.getloadavg()[0]
     cmd = f"python -m tvharness bench --fmu {args.fmu}" + (f" --out {args.out}" if args.out else "")
     for opt, default in (("repeats", 15), ("baseline_fmu", None), ("big_sweep", 10000), ("sweep_repeats", 3),
-                         ("sweep_workers", None), ("compare_with", None)):
+                         ("sweep_workers", None)):
         if getattr(args, opt) != default:
             cmd += f" --{opt.replace('_', '-')} {getattr(args, opt)}"
     if args.no_stepped:
@@ -510,7 +513,11 @@ def main(args: argparse.Namespace) -> int:
                 "does no model work (`fmi2SetReal` of zero variables) and the 13 outputs replaced by 13 parameters "
                 "(stored values: reading them evaluates nothing). Pass `--baseline-fmu` a trivial FMU (a "
                 "Feedthrough FMU) to measure against one instead.")
-    text = render(m, info, rs, loop, tp, cli, args.repeats, cmd, baseline)
+    other = args.compare_label or (str(args.compare_with) if args.compare_with else "")
+    if args.compare_with:
+        cmd += f" --compare-with {args.compare_with}" + (f" --compare-label '{args.compare_label}'"
+                                                         if args.compare_label else "")
+    text = render(m, info, rs, loop, tp, cli, args.repeats, cmd, baseline, other)
     print(text)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
