@@ -263,35 +263,77 @@ def _children_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
+def _own_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    return ru.ru_utime + ru.ru_stime + _children_cpu()
+
+
+def _machine_busy() -> float:
+    """CPU seconds the whole machine has been busy (all CPUs), from /proc/stat (NaN without it)."""
+    try:
+        with open("/proc/stat") as f:
+            v = [int(x) for x in f.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return float("nan")
+    return (sum(v) - v[3] - v[4]) / os.sysconf("SC_CLK_TCK")
+
+
+#: a run is *quiet* when other jobs used less than this many CPUs on average during it
+QUIET = 0.1
+
+
+def wait_idle(max_s: float, window: float = 3.0) -> bool:
+    """Wait (at most ``max_s`` seconds) until the machine is idle: less than QUIET CPUs busy over
+    ``window`` seconds. False when it did not become idle (or /proc/stat is not there)."""
+    end = time.monotonic() + max_s
+    while True:
+        b0, t0 = _machine_busy(), time.monotonic()
+        time.sleep(window)
+        busy = (_machine_busy() - b0) / (time.monotonic() - t0)
+        if busy < QUIET:
+            return True
+        if busy != busy or time.monotonic() > end:  # NaN: no /proc/stat
+            return False
+
+
 def _one_sweep(fmu: Path, n_cases: int, workers: int, seed: int, stepping: str) -> dict:
     from . import sweep as sw
 
     spec = sw.parse_spec(bench_definition(n_cases, seed, stepping))
-    cpu0 = _children_cpu()
+    cpu0, own0, busy0 = _children_cpu(), _own_cpu(), _machine_busy()
     with tempfile.TemporaryDirectory(prefix="tvbench-") as d:
         t0 = time.perf_counter()
         res = sw.run_sweep(spec, fmu, Path(d) / "bench.parquet", workers=workers, progress=False)
         wall = time.perf_counter() - t0
     cpu = _children_cpu() - cpu0  # the pool's processes are joined when run_sweep returns
+    others = max(0.0, (_machine_busy() - busy0) - (_own_cpu() - own0)) / wall
     if res.n_failed or res.n_run != n_cases:
         raise RuntimeError(f"benchmark sweep: {res.n_failed} failed, {res.n_run}/{n_cases} run")
-    return dict(wall=wall, cpu=cpu, steady=res.timeline["steady_rate"], ready=res.timeline["ready"])
+    return dict(wall=wall, cpu=cpu, steady=res.timeline["steady_rate"], ready=res.timeline["ready"], others=others)
 
 
 def sweep_throughput(fmu: Path, n_cases: int, workers=(1, 2), repeats: int = 3, seed: int = 1,
-                     steppings=("segments",)) -> list[dict]:
-    """The same sweep with each worker count and stepping, alternating ``repeats`` times; medians."""
+                     steppings=("segments",), idle_s: float = 0.0) -> list[dict]:
+    """The same sweep with each worker count and stepping, alternating ``repeats`` times; medians.
+    ``idle_s``: before each run wait up to this long for the machine to be idle (shared machines)."""
     runs: dict[tuple, list[dict]] = {(s, w): [] for s in steppings for w in workers}
     for _ in range(repeats):
         for key in runs:
+            if idle_s > 0:
+                wait_idle(idle_s)
             runs[key].append(_one_sweep(fmu, n_cases, key[1], seed, key[0]))
     out = []
     for (s, w), v in runs.items():
         walls = [x["wall"] for x in v]
+        quiet = [x for x in v if x["others"] < QUIET]
         out.append(dict(stepping=s, workers=w, cases=n_cases, runs=len(v), wall=statistics.median(walls),
                         best=min(walls), cpu=statistics.median(x["cpu"] for x in v),
                         steady=statistics.median(x["steady"] for x in v),
                         ready=statistics.median(x["ready"] for x in v),
+                        others=statistics.median(x["others"] for x in v),
+                        quiet=len(quiet),
+                        quiet_wall=statistics.median(x["wall"] for x in quiet) if quiet else float("nan"),
+                        quiet_steady=statistics.median(x["steady"] for x in quiet) if quiet else float("nan"),
                         rate=n_cases / statistics.median(walls)))
     return out
 
@@ -392,29 +434,38 @@ def render(m: dict, info: dict, rs: dict | None, loop: list[dict], tp: list[dict
             "loaded in each worker, rows written to Parquet) and in steady state (cases per second once every worker is "
             "ready; *ready*: seconds until then). *stepping*: `segments` (the default: one `fmi2DoStep` per case) "
             "or `comm_step` (one `fmi2DoStep` per 10 ms, as the sweep ran before the fast path). The runs "
-            "alternate. *CPUs used* = worker CPU time / wall time: below 2 with 2 workers means the CPUs were "
-            "not both free (other jobs on the machine).")
+            "alternate. *CPUs used* = worker CPU time / wall time; *other jobs* = the CPUs the rest of the machine "
+            "used meanwhile (from /proc/stat, median): a run is *quiet* when they used less than "
+            f"{QUIET:g} CPU.")
         add("")
         add("| stepping | workers | cases | runs | wall, median [s] | wall, best [s] | cases/s (median) | "
             "speed-up vs 1 worker | ready [s] | steady-state cases/s | steady-state speed-up | worker CPU [s] | "
-            "CPUs used |")
-        add("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+            "CPUs used | other jobs [CPUs] | quiet runs |")
+        add("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         one = {(r["stepping"], r["cases"]): r for r in tp if r["workers"] == 1}
         for r in tp:
             o = one.get((r["stepping"], r["cases"]))
             su = f"{o['wall'] / r['wall']:.2f}×" if o else "–"
             ss = f"{r['steady'] / o['steady']:.2f}×" if o else "–"
             add(f"| {r['stepping']} | {r['workers']} | {r['cases']} | {r['runs']} | {r['wall']:.2f} | {r['best']:.2f} | "
-                f"{r['rate']:.0f} | {su} | {r['ready']:.2f} | {r['steady']:.0f} | {ss} | {r['cpu']:.2f} | {r['cpu'] / r['wall']:.2f} |")
+                f"{r['rate']:.0f} | {su} | {r['ready']:.2f} | {r['steady']:.0f} | {ss} | {r['cpu']:.2f} | "
+                f"{r['cpu'] / r['wall']:.2f} | {r['others']:.2f} | {r['quiet']} |")
         add("")
         seg = {r["workers"]: r for r in tp if r["stepping"] == "segments" and r["cases"] == max(x["cases"] for x in tp)}
         old = {r["workers"]: r for r in tp if r["stepping"] == "comm_step" and r["cases"] == max(x["cases"] for x in tp)}
         if 1 in seg and 2 in seg:
             e2e = seg[1]["wall"] / seg[2]["wall"]
             st = seg[2]["steady"] / seg[1]["steady"]
-            add(f"Target (issue 9): 2 workers at least 1.85× faster than 1: **{e2e:.2f}× end to end, "
-                f"{st:.2f}× in steady state** (on {m['nproc']} logical CPUs; CPUs used by the 2 workers: "
-                f"{seg[2]['cpu'] / seg[2]['wall']:.2f}).")
+            line = (f"Target (issue 9): 2 workers at least 1.85× faster than 1: **{e2e:.2f}× end to end, "
+                    f"{st:.2f}× in steady state** (medians of all runs, on {m['nproc']} logical CPUs; other jobs "
+                    f"used {seg[2]['others']:.2f} CPUs during the 2-worker runs)")
+            if seg[1]["quiet"] and seg[2]["quiet"]:
+                line += (f"; quiet runs only ({seg[1]['quiet']} and {seg[2]['quiet']} of {seg[1]['runs']}): "
+                         f"**{seg[1]['quiet_wall'] / seg[2]['quiet_wall']:.2f}× end to end, "
+                         f"{seg[2]['quiet_steady'] / seg[1]['quiet_steady']:.2f}× in steady state**")
+            else:
+                line += "; no quiet run of both worker counts: re-run `make bench` on an idle machine"
+            add(line + ".")
         if 1 in seg and 1 in old:
             add(f"One worker, the fast path against the stepped path in this run: "
                 f"**{old[1]['wall'] / seg[1]['wall']:.2f}×** faster ({old[1]['wall']:.2f} s → {seg[1]['wall']:.2f} s).")
@@ -459,6 +510,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--sweep-repeats", type=int, default=3, help="runs of each sweep configuration, alternating")
     p.add_argument("--sweep-workers", type=int, default=None, help="the parallel worker count (default: CPUs)")
     p.add_argument("--no-stepped", action="store_true", help="skip the stepping = comm_step sweeps")
+    p.add_argument("--wait-idle", type=float, default=0.0,
+                   help="before each sweep run wait up to this many seconds for an idle machine (shared machines)")
     p.add_argument("--compare-with", default=None,
                    help="a folder holding another checkout's tvharness package: time its sweep command too")
     p.add_argument("--compare-label", default=None,
@@ -493,7 +546,8 @@ def main(args: argparse.Namespace) -> int:
     workers = (1, nw) if nw > 1 else (1,)
     if args.big_sweep > 0:
         steppings = ("segments",) if args.no_stepped else ("segments", "comm_step")
-        tp = sweep_throughput(fmu, args.big_sweep, workers, repeats=args.sweep_repeats, seed=2, steppings=steppings)
+        tp = sweep_throughput(fmu, args.big_sweep, workers, repeats=args.sweep_repeats, seed=2, steppings=steppings,
+                              idle_s=args.wait_idle)
         print(f"sweep: {tp}", file=sys.stderr)
         if args.compare_with:
             cli = cli_sweeps(fmu, args.big_sweep, Path(args.compare_with).resolve(), workers,
@@ -502,7 +556,7 @@ def main(args: argparse.Namespace) -> int:
     m["load_after"] = os.getloadavg()[0]
     cmd = f"python -m tvharness bench --fmu {args.fmu}" + (f" --out {args.out}" if args.out else "")
     for opt, default in (("repeats", 15), ("baseline_fmu", None), ("big_sweep", 10000), ("sweep_repeats", 3),
-                         ("sweep_workers", None)):
+                         ("sweep_workers", None), ("wait_idle", 0.0)):
         if getattr(args, opt) != default:
             cmd += f" --{opt.replace('_', '-')} {getattr(args, opt)}"
     if args.no_stepped:
