@@ -338,13 +338,14 @@ def sweep_throughput(fmu: Path, n_cases: int, workers=(1, 2), repeats: int = 3, 
     return out
 
 
-def cli_sweeps(fmu: Path, n_cases: int, other: Path, workers=(1, 2), repeats: int = 3, seed: int = 1) -> list[dict]:
+def cli_sweeps(fmu: Path, n_cases: int, other: Path, workers=(1, 2), repeats: int = 3, seed: int = 1,
+               idle_s: float = 0.0) -> list[dict]:
     """``python -m tvharness sweep`` of this checkout and of ``other`` (a folder holding a
     ``tvharness`` package), each timed end to end as a process, alternating."""
     import json
 
     mine = Path(__file__).resolve().parents[1]
-    runs: dict[tuple, list[float]] = {(lbl, w): [] for lbl in ("this", "other") for w in workers}
+    runs: dict[tuple, list[tuple[float, float]]] = {(lbl, w): [] for lbl in ("this", "other") for w in workers}
     with tempfile.TemporaryDirectory(prefix="tvbench-cli-") as d:
         spec = Path(d) / "bench.json"
         defn = bench_definition(n_cases, seed)
@@ -356,14 +357,18 @@ def cli_sweeps(fmu: Path, n_cases: int, other: Path, workers=(1, 2), repeats: in
                 env = dict(os.environ, PYTHONPATH=str(mine if lbl == "this" else other))
                 cmd = [sys.executable, "-m", "tvharness", "sweep", str(spec), "--fmu", str(fmu.resolve()), "--out", str(out),
                        "--workers", str(w), "--no-progress"]
+                if idle_s > 0:
+                    wait_idle(idle_s)
+                own0, busy0 = _own_cpu(), _machine_busy()
                 t0 = time.perf_counter()
                 p = subprocess.run(cmd, env=env, cwd=d, capture_output=True, text=True)
-                runs[(lbl, w)].append(time.perf_counter() - t0)
+                wall = time.perf_counter() - t0
+                runs[(lbl, w)].append((wall, max(0.0, (_machine_busy() - busy0) - (_own_cpu() - own0)) / wall))
                 if p.returncode != 0:
                     raise RuntimeError(f"{' '.join(cmd)} (PYTHONPATH {env['PYTHONPATH']}): exit {p.returncode}\n"
                                        f"{p.stderr[-2000:]}")
-    return [dict(which=lbl, workers=w, cases=n_cases, runs=len(v), wall=statistics.median(v), best=min(v))
-            for (lbl, w), v in runs.items()]
+    return [dict(which=lbl, workers=w, cases=n_cases, runs=len(v), wall=statistics.median(x[0] for x in v),
+                 best=min(x[0] for x in v), others=statistics.median(x[1] for x in v)) for (lbl, w), v in runs.items()]
 
 
 # ---------------------------------------------------------------------------
@@ -473,14 +478,15 @@ def render(m: dict, info: dict, rs: dict | None, loop: list[dict], tp: list[dict
     if cli:
         add("## Against another checkout, through the command line")
         add("")
-        add(f"`python -m tvharness sweep` on the same definition (the 10,000 Monte-Carlo cases above), each "
+        add(f"`python -m tvharness sweep` on the same definition (the {cli[0]['cases']:,} Monte-Carlo cases above), each "
             "run a new process timed end to end (interpreter start and imports included), this checkout and "
             f"*other* = {other} alternating.")
         add("")
-        add("| harness | workers | cases | runs | wall, median [s] | wall, best [s] |")
-        add("|---|---:|---:|---:|---:|---:|")
+        add("| harness | workers | cases | runs | wall, median [s] | wall, best [s] | other jobs [CPUs] |")
+        add("|---|---:|---:|---:|---:|---:|---:|")
         for r in cli:
-            add(f"| {r['which']} | {r['workers']} | {r['cases']} | {r['runs']} | {r['wall']:.2f} | {r['best']:.2f} |")
+            add(f"| {r['which']} | {r['workers']} | {r['cases']} | {r['runs']} | {r['wall']:.2f} | {r['best']:.2f} | "
+                f"{r['others']:.2f} |")
         add("")
         by = {(r["which"], r["workers"]): r for r in cli}
         for w in sorted({r["workers"] for r in cli}):
@@ -551,7 +557,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"sweep: {tp}", file=sys.stderr)
         if args.compare_with:
             cli = cli_sweeps(fmu, args.big_sweep, Path(args.compare_with).resolve(), workers,
-                             repeats=args.sweep_repeats, seed=2)
+                             repeats=args.sweep_repeats, seed=2, idle_s=args.wait_idle)
             print(f"cli: {cli}", file=sys.stderr)
     m["load_after"] = os.getloadavg()[0]
     cmd = f"python -m tvharness bench --fmu {args.fmu}" + (f" --out {args.out}" if args.out else "")
