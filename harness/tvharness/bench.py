@@ -517,7 +517,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--sweep-workers", type=int, default=None, help="the parallel worker count (default: CPUs)")
     p.add_argument("--no-stepped", action="store_true", help="skip the stepping = comm_step sweeps")
     p.add_argument("--wait-idle", type=float, default=0.0,
-                   help="before each sweep run wait up to this many seconds for an idle machine (shared machines)")
+                   help="before each benchmark (and each sweep run) wait up to this many seconds for an idle "
+                        "machine (shared machines)")
     p.add_argument("--compare-with", default=None,
                    help="a folder holding another checkout's tvharness package: time its sweep command too")
     p.add_argument("--compare-label", default=None,
@@ -543,8 +544,12 @@ def main(args: argparse.Namespace) -> int:
     info = fmu_info(fmu)
     print(f"machine: {m}", file=sys.stderr)
     m["load_before"] = os.getloadavg()[0]
+    if args.wait_idle > 0:
+        wait_idle(args.wait_idle)
     rs = runner_vs_scipy(fmu, repeats=args.repeats)
     print(f"runner vs scipy: {rs}", file=sys.stderr)
+    if args.wait_idle > 0:
+        wait_idle(args.wait_idle)
     loop = fmpy_loop(fmu, base, repeats=max(1, args.repeats // 2))
     print(f"fmpy loop: {loop}", file=sys.stderr)
     tp, cli = [], []
