@@ -172,8 +172,10 @@ def _start_slow_sweep(tmp_path, fmu, out, workers="2"):
                TMPDIR=str(tmp_path))
     cmd = [sys.executable, "-m", "tvharness.sweep", str(spec_file), "--fmu", str(fmu),
            "--out", str(out), "--workers", workers, "--chunk-size", "2", "--no-progress"]
+    # SIGINT as in a terminal even when this test runs in the background (where it is ignored, and
+    # the ignored disposition is inherited)
     proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:
         if out.exists() and out.read_text().count("\n") >= 5:
