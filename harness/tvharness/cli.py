@@ -1,9 +1,9 @@
 """Command line: ``python -m tvharness <command>`` or ``tvharness <command>``.
 
-Subcommands are modules of this package listed in :data:`SUBCOMMANDS`; each exposes
-``add_parser(subparsers)``, which registers its parser and sets ``func`` (taking the
-parsed args, returning the exit code).  A listed module that does not exist yet is
-skipped; any other import error propagates.
+Subcommands are the modules of this package in :data:`MODULES` (imported statically:
+a missing dependency is an ImportError at start, never a silently missing command);
+each exposes ``add_parser(subparsers)``, which registers its parser and sets ``func``
+(taking the parsed args, returning the exit code).
 
 :func:`main` is the one place where errors become exit codes (see
 :mod:`tvharness.errors`): an :class:`~tvharness.errors.InputError` (a bad file, value,
@@ -14,7 +14,6 @@ exit 3.  A subcommand returns 0 or 1 (1: a gated experiment over its threshold).
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import traceback
 
@@ -24,20 +23,17 @@ from .errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, InputError
 REPORT_BUGS_TO = ("the TrackedVehicle project's issue tracker (with the command line, the "
                   "message and the traceback below)")
 
-SUBCOMMANDS = ["manoeuvres", "validate", "generate", "borealtc", "sweep", "bench"]
+from . import bench, borealtc, generate, manoeuvres, sweep, validate
+
+MODULES = {"manoeuvres": manoeuvres, "validate": validate, "generate": generate,
+           "borealtc": borealtc, "sweep": sweep, "bench": bench}
+SUBCOMMANDS = list(MODULES)
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tvharness", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-    for name in SUBCOMMANDS:
-        modname = f"{__package__}.{name}"
-        try:
-            mod = importlib.import_module(modname)
-        except ModuleNotFoundError as e:
-            if e.name == modname:
-                continue
-            raise
+    for mod in MODULES.values():
         mod.add_parser(sub)
     return p
 
