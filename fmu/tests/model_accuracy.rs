@@ -15,6 +15,15 @@ use tracked_vehicle::model::*;
 mod common;
 use common::{envelope, Inp};
 
+/// The paper's Coulomb lateral law (`lateral_law = 0`): these tests were written for it and
+/// keep testing it now that the default is law 1 (law 1 has its own in model_lateral.rs).
+fn law0() -> Options {
+    Options {
+        lateral_law: LateralLaw::Coulomb,
+        ..Options::default()
+    }
+}
+
 /// The converged reference: the default solver at rtol 1e-11, atol 1e-14,
 /// h_max = 0.1 ms.
 fn reference(d: Options) -> Options {
@@ -68,11 +77,11 @@ fn paper() {
                 "solver 0",
                 Options {
                     solver: SolverKind::FixedBs3,
-                    ..Options::default()
+                    ..law0()
                 },
             ),
-            ("solver 1", Options::default()),
-            ("reference", reference(Options::default())),
+            ("solver 1", law0()),
+            ("reference", reference(law0())),
         ] {
             let mut m = TrackedVehicle::with(Params::default(), o).unwrap();
             m.simulate(0.01, 1000, |_| om, |_| {}).unwrap();
@@ -87,7 +96,7 @@ fn paper() {
 #[test]
 #[ignore]
 fn envelope_errors() {
-    let d = Options::default();
+    let d = law0();
     let reff = reference(d);
     for (name, v0, inp) in envelope() {
         let (r, rs) = run(reff, v0, 0.1, inp);
@@ -103,7 +112,7 @@ fn envelope_errors() {
 #[test]
 #[ignore]
 fn ref_vs_bs3_fine() {
-    let d = Options::default();
+    let d = law0();
     let reff = reference(d);
     let bs = Options {
         solver: SolverKind::FixedBs3,
@@ -141,7 +150,7 @@ fn variants() {
             "law 1",
             Options {
                 traction_law: TractionLaw::AsPrinted,
-                ..Options::default()
+                ..law0()
             },
         ),
         (
@@ -149,35 +158,35 @@ fn variants() {
             Options {
                 traction_law: TractionLaw::AsPrinted,
                 solver: SolverKind::FixedBs3,
-                ..Options::default()
+                ..law0()
             },
         ),
         (
             "coupling off",
             Options {
                 coupling: false,
-                ..Options::default()
+                ..law0()
             },
         ),
         (
             "h=10ms",
             Options {
                 h_max: 0.01,
-                ..Options::default()
+                ..law0()
             },
         ),
         (
             "h=100ms",
             Options {
                 h_max: 0.1,
-                ..Options::default()
+                ..law0()
             },
         ),
         (
             "rtol 1e-4",
             Options {
                 rtol: 1e-4,
-                ..Options::default()
+                ..law0()
             },
         ),
     ] {
@@ -211,7 +220,7 @@ fn law1_floor() {
     use std::time::Instant;
     let o = Options {
         traction_law: TractionLaw::AsPrinted,
-        ..Options::default()
+        ..law0()
     };
     let c = rhs::Consts::new(&Params::default(), &o);
     for om in [[4.0, 4.0], [4.0, 2.0]] {

@@ -12,12 +12,21 @@ use tracked_vehicle::model::*;
 mod common;
 use common::{envelope, grid, Inp};
 
+/// The paper's Coulomb lateral law (`lateral_law = 0`): these tests were written for it and
+/// keep testing it now that the default is law 1 (law 1 has its own in model_lateral.rs).
+fn law0() -> Options {
+    Options {
+        lateral_law: LateralLaw::Coulomb,
+        ..Options::default()
+    }
+}
+
 fn reference() -> Options {
     Options {
         rtol: 1e-10,
         atol: 1e-13,
         h_max: 1e-4,
-        ..Options::default()
+        ..law0()
     }
 }
 
@@ -66,7 +75,7 @@ fn max_pos_diff(a: &[State], b: &[State]) -> f64 {
 fn capped_1ms() -> Options {
     Options {
         h_max: 0.001,
-        ..Options::default()
+        ..law0()
     }
 }
 
@@ -152,7 +161,7 @@ fn no_chatter_at_paper_speed_and_low_speed() {
     // The paper's ode3 at h = 1 ms oscillates (period 2) at 4 rad/s and at
     // 1 rad/s; the default solver settles monotonically.
     for (omega, u_ss) in [(4.0, 0.0993), (1.0, 0.0248)] {
-        let (u0, spread) = u_tail(Options::default(), omega);
+        let (u0, spread) = u_tail(law0(), omega);
         assert!(
             spread < 1e-9,
             "omega {omega}: u varies by {spread} over the last second"
@@ -161,7 +170,7 @@ fn no_chatter_at_paper_speed_and_low_speed() {
         // Fixed ode3 at h = 1 ms does chatter (documents why it is not the default).
         let ode3 = Options {
             solver: SolverKind::FixedBs3,
-            ..Options::default()
+            ..law0()
         };
         let (_, spread) = u_tail(ode3, omega);
         assert!(
@@ -173,7 +182,7 @@ fn no_chatter_at_paper_speed_and_low_speed() {
 
 #[test]
 fn paper_manoeuvres_default_solver() {
-    let d = Options::default();
+    let d = law0();
     let fwd = final_state(d, 0.228, [4.0, 4.0]);
     assert!(
         (fwd.state[0] - 0.99).abs() < 0.01,
@@ -197,9 +206,9 @@ fn paper_manoeuvres_default_solver() {
 fn paper_manoeuvres_fixed_ode3() {
     let f = Options {
         solver: SolverKind::FixedBs3,
-        ..Options::default()
+        ..law0()
     };
-    let d = Options::default();
+    let d = law0();
     for omega in [[4.0, 4.0], [4.0, 2.0], [2.0, 4.0]] {
         let a = final_state(f, 0.228, omega);
         let b = final_state(d, 0.228, omega);
@@ -224,7 +233,7 @@ fn mirror_symmetry_of_runs() {
     for solver in [SolverKind::Default, SolverKind::FixedBs3] {
         let o = Options {
             solver,
-            ..Options::default()
+            ..law0()
         };
         let f: Inp = |t| {
             if grid(t) < 4.0 {
@@ -269,7 +278,7 @@ fn equal_track_speeds_from_rest_go_straight_exactly() {
     for solver in [SolverKind::Default, SolverKind::FixedBs3] {
         let o = Options {
             solver,
-            ..Options::default()
+            ..law0()
         };
         let inp: Inp = |t| {
             let g = grid(t);
@@ -305,7 +314,7 @@ fn at_rest_with_zero_input_stays_exactly_at_rest() {
     for solver in [SolverKind::Default, SolverKind::FixedBs3] {
         let o = Options {
             solver,
-            ..Options::default()
+            ..law0()
         };
         let p = Params {
             v0: 0.0,
@@ -329,7 +338,7 @@ fn at_rest_with_zero_input_stays_exactly_at_rest() {
 fn braking_to_rest_ends_exactly_at_rest() {
     // Full stop from a turn: the sticking bands capture u, v, r, which are
     // flushed to exactly 0 instead of decaying through subnormals.
-    let mut m = TrackedVehicle::with(Params::default(), Options::default()).unwrap();
+    let mut m = TrackedVehicle::with(Params::default(), law0()).unwrap();
     m.simulate(0.01, 300, |_| [4.0, 1.0], |_| {}).unwrap();
     assert!(m.state[3] > 0.01 && m.state[5].abs() > 0.01);
     m.simulate(0.01, 300, |_| [0.0, 0.0], |_| {}).unwrap();
@@ -346,7 +355,7 @@ fn braking_to_rest_ends_exactly_at_rest() {
 
 #[test]
 fn steady_turn_icr_offset() {
-    let m = final_state(Options::default(), 0.228, [4.0, 2.0]);
+    let m = final_state(law0(), 0.228, [4.0, 2.0]);
     let [_, _, _, u, _, r] = m.state;
     let c = rhs::Consts::new(&m.params, &m.options);
     let expect = c.m * u * r / (4.0 * c.f_y);
@@ -373,7 +382,7 @@ fn fixed_ode3_is_third_order_on_a_smooth_regime() {
         v0: 0.3,
         ..Params::default()
     };
-    let c = rhs::Consts::new(&p, &Options::default());
+    let c = rhs::Consts::new(&p, &law0());
     let y0: State = [0.0, 0.0, 0.0, 0.3, 0.0, 0.0];
     let end = |h: f64| {
         let mut y = y0;
@@ -405,7 +414,7 @@ fn as_printed_law_runs_with_bounded_cost() {
     // instead of shrinking the step without end.
     let o = Options {
         traction_law: TractionLaw::AsPrinted,
-        ..Options::default()
+        ..law0()
     };
     let mut m = TrackedVehicle::with(Params::default(), o).unwrap();
     let mut steps = 0;
@@ -430,7 +439,7 @@ fn default_agrees_with_fine_fixed_ode3() {
     let fine = Options {
         solver: SolverKind::FixedBs3,
         h: 1e-5,
-        ..Options::default()
+        ..law0()
     };
     let cases: [(f64, Inp); 2] = [
         (0.0, |t| {
@@ -450,7 +459,7 @@ fn default_agrees_with_fine_fixed_ode3() {
     ];
     for (v0, inp) in cases {
         let a = run(fine, v0, 0.1, 2.0, inp);
-        let b = run(Options::default(), v0, 0.01, 2.0, inp);
+        let b = run(law0(), v0, 0.01, 2.0, inp);
         let e = max_pos_diff(&a, &b);
         eprintln!("default vs ode3(10 µs): {e:e} m");
         assert!(e < 2e-6, "default vs ode3(10 µs): {e:e} m");
@@ -462,7 +471,7 @@ fn default_agrees_with_fine_fixed_ode3() {
 /// and independent of the communication step to 1e-5 m over 10 s.
 #[test]
 fn default_step_cap_meets_the_contract() {
-    let coarse = Options::default();
+    let coarse = law0();
     assert_eq!(coarse.h_max, 0.01);
     for (name, v0, inp) in envelope() {
         let r = run(reference(), v0, 0.1, 10.0, inp);
@@ -485,7 +494,7 @@ fn law1_default_solver_ignores_solver_0_step() {
         let o = Options {
             traction_law: TractionLaw::AsPrinted,
             h,
-            ..Options::default()
+            ..law0()
         };
         let mut m = TrackedVehicle::with(Params::default(), o).unwrap();
         let mut steps = 0;
@@ -498,7 +507,7 @@ fn law1_default_solver_ignores_solver_0_step() {
     assert_eq!(a, b);
     assert_eq!(na, nb);
     assert_eq!(
-        solver::Tolerances::of(&Options { traction_law: TractionLaw::AsPrinted, h: 1e-7, ..Options::default() }).h_floor,
+        solver::Tolerances::of(&Options { traction_law: TractionLaw::AsPrinted, h: 1e-7, ..law0() }).h_floor,
         solver::LAW1_H_FLOOR
     );
 }

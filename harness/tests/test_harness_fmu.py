@@ -42,7 +42,7 @@ def test_fmu_agrees_with_the_independent_python_model(fmu_path):
     from tvharness import refmodel
     t = np.round(np.arange(0, 10.0001, 0.1), 6)
     w = (np.full_like(t, 4.0), np.full_like(t, 2.0))
-    a = simulate(fmu_path, t, *w, outputs=["X", "Y", "psi"])
+    a = simulate(fmu_path, t, *w, outputs=["X", "Y", "psi"], params={"lateral_law": 0})  # refmodel: law 0
     b = refmodel.simulate(t, *w, outputs=["X", "Y", "psi"])
     # both give the converged solution of MODEL.md's ODE (measured: 5.5e-8 m apart)
     assert np.hypot(a["X"] - b["X"], a["Y"] - b["Y"]).max() < 1e-4
@@ -96,8 +96,13 @@ def test_manoeuvres_command(fmu_path, tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "manoeuvres_xy.png").is_file() and (tmp_path / "summary.md").is_file()
     csvs = sorted(p.name for p in tmp_path.glob("*.csv"))
-    assert len(csvs) == 6 and "forward_solver0.csv" in csvs
-    assert "| right | 4, 2 | 0 |" in r.stdout
+    # three set-ups: the paper's (ode3, law 0), law 0 converged, the FMU's defaults (law 1)
+    assert len(csvs) == 9 and {"forward_solver0_law0.csv", "forward_solver1_law0.csv",
+                               "forward_solver1_law1.csv"} <= set(csvs)
+    # the paper's set-up reproduces the README's figures; law 1 turns further (no dead zone)
+    assert "| right | 4, 2 | paper: ode3 h = 1 ms, law 0 | 0 | 0 | 0.29125 | -0.50949 | -2.10951 |" in r.stdout
+    law1 = [ln for ln in r.stdout.splitlines() if ln.startswith("| right |") and "FMU defaults" in ln]
+    assert len(law1) == 1 and float(law1[0].split("|")[-2]) < -2.2
 
 
 def test_the_reference_models_table_1_is_the_fmus_start_values(fmu_path):
@@ -108,11 +113,19 @@ def test_the_reference_models_table_1_is_the_fmus_start_values(fmu_path):
     assert {k: fmu[k] for k in refmodel.PAPER_PARAMETERS} == refmodel.PAPER_PARAMETERS
 
 
+def _without_guid(b: bytes) -> bytes:
+    """The metadata name the FMU that made the data by its GUID: provenance, which stays true
+    when a later FMU (another variable table, so another GUID) remakes the same bytes."""
+    import re
+    return re.sub(rb"GUID \{[0-9a-f-]{36}\}", b"GUID {...}", b)
+
+
 def test_generate_remakes_the_shipped_experiments(fmu_path, tmp_path):
-    """`make experiments` with this harness gives the shipped files byte for byte."""
+    """`make experiments` with this harness gives the shipped files byte for byte (but for
+    the GUID of the FMU named in their provenance)."""
     r = subprocess.run([sys.executable, "-m", "tvharness", "generate", "--fmu", fmu_path, "--out", str(tmp_path),
                         "--only", "paper_right", "stop_and_go"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     for f in sorted(tmp_path.iterdir()):
-        assert f.read_bytes() == (EXPERIMENTS / f.name).read_bytes(), f.name
+        assert _without_guid(f.read_bytes()) == _without_guid((EXPERIMENTS / f.name).read_bytes()), f.name
     assert len(list(tmp_path.iterdir())) == 8

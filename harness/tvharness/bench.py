@@ -107,6 +107,9 @@ def runner_vs_scipy(fmu: Path, repeats: int = 15) -> dict:
     uL, uR = np.full_like(t, wl), np.full_like(t, wr)
     p = {**refmodel.PAPER_PARAMETERS, "traction_law": 0, "coupling": True}
     f, _ = refmodel.rhs_factory(p)
+    # the same model on both sides: refmodel is the paper's lateral law (lateral_law = 0)
+    from .variables import parameters
+    law = {"lateral_law": 0} if "lateral_law" in parameters(fmu) else {}
     x0 = [p["X0"], p["Y0"], p["psi0"], p["V0"], 0.0, 0.0]
     held = (lambda _t: wl), (lambda _t: wr)
 
@@ -126,11 +129,12 @@ def runner_vs_scipy(fmu: Path, repeats: int = 15) -> dict:
     ref = lsoda(1e-11, 1e-13)
     out = {}
     with FmuRunner(fmu) as r:
-        res = r.simulate(t, uL, uR)
-        fmu13, ls6 = _median_pair(timed(lambda: r.simulate(t, uL, uR)), timed(lambda: lsoda(1e-6, 1e-9)), repeats)
-        fmu3, ls3 = _median_pair(timed(lambda: r.simulate(t, uL, uR, outputs=("X", "Y", "psi"))),
+        res = r.simulate(t, uL, uR, params=law)
+        fmu13, ls6 = _median_pair(timed(lambda: r.simulate(t, uL, uR, params=law)),
+                                  timed(lambda: lsoda(1e-6, 1e-9)), repeats)
+        fmu3, ls3 = _median_pair(timed(lambda: r.simulate(t, uL, uR, params=law, outputs=("X", "Y", "psi"))),
                                  timed(lambda: lsoda(1e-3, 1e-6)), repeats)
-        fin = timed(lambda: r.final(Plan.constant(wl, wr, DURATION), outputs=("X", "Y", "psi")))
+        fin = timed(lambda: r.final(Plan.constant(wl, wr, DURATION), params=law, outputs=("X", "Y", "psi")))
         one = statistics.median(fin() for _ in range(repeats + 1))
     s6, s3 = lsoda(1e-6, 1e-9), lsoda(1e-3, 1e-6)
 
@@ -253,6 +257,9 @@ def bench_definition(n_cases: int, seed: int = 1, stepping: str = "segments") ->
             "m": {"dist": "normal", "mean": 1.7, "std": 0.1, "min": 1.4, "max": 2.0},
             "mu_y": {"dist": "uniform", "low": 0.45, "high": 0.65},
             "V0": {"dist": "uniform", "low": 0.0, "high": 0.3},
+            # the paper's lateral law: the same model work as the figures measured before
+            # the fast path (law 1, the FMU's default since, costs ~5x more per case)
+            "lateral_law": 0,
         },
         "inputs": {"manoeuvres": [MANOEUVRE]},
     }

@@ -140,7 +140,10 @@ def generate(out, model, model_label: str, seed: int = SEED, names=None, default
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    nominal = {"V0": 0.0}
+    # The synthetic runs stand in for the paper's recorded ones: the virtual vehicle and
+    # the nominal model use the paper's lateral law (lateral_law = 0; the FMU's default is
+    # law 1 since round 2). refmodel implements only that law.
+    nominal = {"V0": 0.0, **({"lateral_law": 0} if "lateral_law" in defaults else {})}
     virtual = {**nominal, **{k: defaults[k] * f for k, f in PERTURBATION.items()}}
     for idx, (name, (manoeuvre, desc, segs, logged, paper)) in enumerate(EXPERIMENTS.items()):
         if names and name not in names:
@@ -193,7 +196,8 @@ def generate(out, model, model_label: str, seed: int = SEED, names=None, default
             "manoeuvre": manoeuvre,
             "description": desc + f". Synthetic: 1 s at rest, the manoeuvre, {REST_END:g} s at rest.",
             "vehicle": {"name": "paper mini tracked vehicle (Table 1)", "parameters": nominal,
-                        "note": "V0 = 0: the recorded run starts from rest"},
+                        "note": "V0 = 0: the recorded run starts from rest; lateral_law = 0: the paper's "
+                                "Coulomb lateral law, with which the paper's runs were modelled"},
             "provenance": {
                 "kind": "synthetic",
                 "recorded_by": f"tvharness generate --seed {seed} (virtual instrumented vehicle)",

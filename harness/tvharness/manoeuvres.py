@@ -1,9 +1,11 @@
-"""``manoeuvres``: the paper's three manoeuvres (Sec. 3, Fig. 4) for solver 0 (the
-paper's fixed-step ode3) and the FMU's default solver.
+"""``manoeuvres``: the paper's three manoeuvres (Sec. 3, Fig. 4) in three set-ups: the
+paper's (solver 0, the fixed-step ode3, with the paper's lateral law 0), the paper's law
+solved to convergence (the default solver, law 0), and the FMU's defaults (the default
+solver with lateral law 1, the shear-displacement law without a yaw dead zone).
 
 Forward 4/4, right 4/2, left 2/4 rad/s (omega_L/omega_R), 10 s, V0 = 0.228 m/s, outputs
-every 10 ms.  Writes ``<manoeuvre>_solver<k>.csv`` per run, ``manoeuvres_xy.png`` and
-``summary.md`` (final X, Y, psi), and prints the summary.
+every 10 ms.  Writes ``<manoeuvre>_solver<k>_law<j>.csv`` per run, ``manoeuvres_xy.png``
+and ``summary.md`` (final X, Y, psi), and prints the summary.
 """
 from __future__ import annotations
 
@@ -49,30 +51,42 @@ def write_csv(path, res):
             w.writerow([f"{float(v):.9g}" for v in row])
 
 
+#: (label, parameters) of the three set-ups; `None` values are the FMU's start values
+SETUPS = (("paper: ode3 h = 1 ms, law 0", {"solver": 0, "lateral_law": 0}),
+          ("paper's law 0, converged", {"solver": None, "lateral_law": 0}),
+          ("FMU defaults", {"solver": None, "lateral_law": None}))
+
+
 def run_manoeuvres(fmu, out, duration=DURATION, dt=DT_OUT):
-    """Run the three manoeuvres for both solvers; returns {(name, solver): structured array}."""
+    """Run the three manoeuvres in the three :data:`SETUPS`; returns
+    ``({(name, solver, lateral_law): structured array}, summary markdown)``."""
     from .runner import FmuRunner
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    from .report import check_out, write_folder
+
+    check_out(out, "manoeuvres", inputs=[fmu])  # before the runs: a refused --out costs nothing
     t = np.round(np.arange(0.0, duration + dt / 2, dt), 10)
     results = {}
+    setups = []
     with FmuRunner(fmu) as r:
-        default_solver = r.start_value("solver")
-        solvers = [0] + ([default_solver] if default_solver not in (0, None) else [1])
-        for name, wl, wr in PAPER_MANOEUVRES:
-            for s in solvers:
-                res = r.simulate(t, np.full_like(t, wl), np.full_like(t, wr), params={"solver": s})
-                results[(name, s)] = res
-                write_csv(out / f"{name}_solver{s}.csv", res)
+        for label, ps in SETUPS:
+            ps = {k: (r.start_value(k) if v is None else v) for k, v in ps.items() if k in r.vars}
+            key = (ps.get("solver"), ps.get("lateral_law"))
+            if key not in [k for _, k in setups]:
+                setups.append((label, key))
+                for name, wl, wr in PAPER_MANOEUVRES:
+                    res = r.simulate(t, np.full_like(t, wl), np.full_like(t, wr), params=ps)
+                    results[(name, *key)] = res
     fig, ax = plt.subplots(figsize=(6.5, 5))
     colors = {"forward": "tab:green", "right": "tab:red", "left": "tab:blue"}
-    for (name, s), res in results.items():
-        ax.plot(res["X"], res["Y"], "-" if s == 0 else "--", color=colors[name],
-                label=f"{name} solver {s}" + (" (paper ode3, h=1 ms)" if s == 0 else " (default)"))
+    styles = ["-", ":", "--"]
+    for i, (label, key) in enumerate(setups):
+        for name, _, _ in PAPER_MANOEUVRES:
+            res = results[(name, *key)]
+            ax.plot(res["X"], res["Y"], styles[i % 3], color=colors[name], label=f"{name}, {label}")
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m]")
     ax.set_title("Paper manoeuvres, 10 s (omega_L/omega_R = 4/4, 4/2, 2/4 rad/s)")
@@ -80,21 +94,31 @@ def run_manoeuvres(fmu, out, duration=DURATION, dt=DT_OUT):
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "manoeuvres_xy.png", dpi=110)
-    plt.close(fig)
-    lines = ["| manoeuvre | omega_L, omega_R [rad/s] | solver | X(10 s) [m] | Y(10 s) [m] | psi(10 s) [rad] |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| manoeuvre | omega_L, omega_R [rad/s] | set-up | solver | lateral law | X(10 s) [m] | Y(10 s) [m] "
+             "| psi(10 s) [rad] |", "|---|---|---|---|---|---|---|---|"]
     for name, wl, wr in PAPER_MANOEUVRES:
-        for s in solvers:
-            e = results[(name, s)][-1]
-            lines.append(f"| {name} | {wl:g}, {wr:g} | {s} | {e['X']:.5f} | {e['Y']:.5f} | {e['psi']:.5f} |")
+        for label, key in setups:
+            e = results[(name, *key)][-1]
+            lines.append(f"| {name} | {wl:g}, {wr:g} | {label} | {key[0]} | {key[1]} | {e['X']:.5f} | "
+                         f"{e['Y']:.5f} | {e['psi']:.5f} |")
     md = "\n".join(lines) + "\n"
-    (out / "summary.md").write_text("# Paper manoeuvres: final state\n\n" + md)
+
+    def fill(d: Path):
+        for (name, solver, law), res in results.items():
+            write_csv(d / f"{name}_solver{solver}_law{law}.csv", res)
+        fig.savefig(d / "manoeuvres_xy.png", dpi=110)
+        (d / "summary.md").write_text("# Paper manoeuvres: final state\n\n" + md)
+
+    try:
+        write_folder(out, "manoeuvres", fill, inputs=[fmu])
+    finally:
+        plt.close(fig)
     return results, md
 
 
 def add_parser(sub):
-    p = sub.add_parser("manoeuvres", help="run the paper's three manoeuvres for solver 0 and the default solver")
+    p = sub.add_parser("manoeuvres", help="run the paper's three manoeuvres: the paper's set-up, the paper's "
+                                          "law converged, and the FMU's defaults")
     p.add_argument("--fmu", required=True)
     p.add_argument("--out", required=True)
     p.set_defaults(func=run)

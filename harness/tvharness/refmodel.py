@@ -84,6 +84,8 @@ def rhs_factory(p: dict):
 def simulate(times, omega_L, omega_R, params=None, outputs=None, step=None,
              interpolation="previous", t_out=None) -> np.ndarray:
     p = {**PAPER_PARAMETERS, "traction_law": 0, "coupling": True, **(params or {})}
+    if p.get("lateral_law", 0) != 0:
+        raise ValueError("tvharness.refmodel implements only the paper's lateral law (lateral_law = 0)")
     times = np.asarray(times, float)
     wL, wR = np.asarray(omega_L, float), np.asarray(omega_R, float)
     t_out = times if t_out is None else np.asarray(t_out, float)

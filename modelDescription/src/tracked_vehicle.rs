@@ -29,11 +29,12 @@ fmi_enum! {
     /// Lateral resistance (`lateral_law`, docs/model.md).
     pub enum LateralLaw {
         /// The paper's Coulomb lateral resistance with the stiction rule of
-        /// eq (16) on v and r (eqs 10–13): the default.
+        /// eq (16) on v and r (eqs 10–13): reproduces the paper; a yaw dead zone.
         Coulomb = 0,
         /// Shear stress developing with the lateral shear displacement of each
         /// contact point (Wong & Chiang 2001), eqs (18)–(23): no stiction on v
-        /// and r, continuous in (u, v, r, ω_L, ω_R), no yaw dead zone.
+        /// and r, continuous in (u, v, r, ω_L, ω_R), no yaw dead zone: the
+        /// default (docs/model.md, "Which law is the default").
         ShearDisplacement = 1,
     }
 }
@@ -142,8 +143,8 @@ declare_variables! {
             "Shear factor of eq (4): 0 Janosi-Hanamoto with contact length 2l (default), 1 as printed";
         solver: SolverKind = SolverKind::Default => "solver" @ SOLVER = 201,
             "0: the paper's fixed-step Bogacki-Shampine ode3 with step h; 1: the default adaptive solver (converged solution)";
-        lateral_law: LateralLaw = LateralLaw::Coulomb => "lateral_law" @ LATERAL_LAW = 202,
-            "Lateral resistance: 0 the paper's Coulomb law with stiction, eqs (10)-(13), (16) (default); 1 shear stress developing with the lateral shear displacement along each track, eqs (18)-(23) (not the paper's)";
+        lateral_law: LateralLaw = LateralLaw::ShearDisplacement => "lateral_law" @ LATERAL_LAW = 202,
+            "Lateral resistance: 0 the paper's Coulomb law with stiction, eqs (10)-(13), (16) (reproduces the paper; a yaw dead zone); 1 shear stress developing with the lateral shear displacement along each track, eqs (18)-(23) (not the paper's; default: no dead zone)";
         coupling: bool = true => "coupling" @ COUPLING = 300,
             "Eqs (1)-(2) are body-frame accelerations (u' = ax + v r, v' = ay - u r); false drops the coupling terms";
     }

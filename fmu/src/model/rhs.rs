@@ -834,8 +834,17 @@ pub fn derivatives(p: &Params, o: &Options, state: &State, omega: [f64; 2]) -> (
 mod tests {
     use super::*;
 
+    /// These tests were written for the paper's Coulomb lateral law (law 0) and keep testing
+    /// it now that the default is law 1 (law 1's own tests are in lateral.rs and model_lateral.rs).
+    fn law0() -> Options {
+        Options {
+            lateral_law: LateralLaw::Coulomb,
+            ..Options::default()
+        }
+    }
+
     fn consts() -> Consts {
-        Consts::new(&Params::default(), &Options::default())
+        Consts::new(&Params::default(), &law0())
     }
 
     #[test]
@@ -902,7 +911,7 @@ mod tests {
             &Params::default(),
             &Options {
                 traction_law: TractionLaw::AsPrinted,
-                ..Options::default()
+                ..law0()
             },
         );
         assert_eq!(shear_factor(c.law, c.shear_coef, 0.0), 0.0);
@@ -1021,7 +1030,7 @@ mod tests {
 
     #[test]
     fn analytic_jacobian_matches_finite_differences() {
-        let o = Options::default();
+        let o = law0();
         let pts: [([f64; 3], [f64; 2]); 7] = [
             ([0.09, 0.004, 0.05], [4.0, 4.0]), // near-zero slip, v and r sticking
             ([0.2, 0.02, 0.3], [4.0, 2.0]),    // braking, all sliding
@@ -1095,7 +1104,7 @@ mod tests {
                     &Options {
                         traction_law: law,
                         coupling,
-                        ..Options::default()
+                        ..law0()
                     },
                 );
                 for (w, om) in points(4000) {
@@ -1126,7 +1135,7 @@ mod tests {
                     &Options {
                         traction_law: law,
                         coupling,
-                        ..Options::default()
+                        ..law0()
                     },
                 );
                 for (w, om) in points(2000) {
