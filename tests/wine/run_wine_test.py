@@ -133,7 +133,7 @@ def uri_table(lin_res: str, alias_res: str, win_res: str, z_res: str) -> list[tu
         ("file:///c:/... lower-case drive (Linux: file:///<abs>)", file_uri(lin_res),
          file_uri(win_res[0].lower() + win_res[1:]), "same"),
         ("file:C:/... drive letter, no slashes (RFC 8089 E.2; Linux: file:/<abs>)", "file:" + q(lin_res),
-         "file:" + q(win_res), "xfail"),
+         "file:" + q(win_res), "same"),
         ("http: URI", "http://example.org/resources", "http://example.org/resources", "same"),
         ("empty string", "", "", "same"),
         ("file:relative/resources", "file:relative/resources", "file:relative/resources", "info"),

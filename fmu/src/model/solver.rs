@@ -117,6 +117,21 @@ fn flush(c: &Consts, y: &mut State, vr: &VelRhs) -> bool {
     changed
 }
 
+/// Cube root of a positive normal `x` by IEEE-754 arithmetic alone, without the C maths
+/// library: the step-size factor must not depend on the platform (glibc's and mingw's
+/// `cbrt` round differently on about half of all arguments, which made the win64 and
+/// linux64 step sequences, and so their results, differ at 1e-12). A guess from the bit
+/// pattern (the exponent divided by 3, within 3.3 %) and four Newton steps (error below
+/// 3e-16 on the whole range used, 0.004 ... 64).
+#[inline]
+fn cbrt_ieee(x: f64) -> f64 {
+    let mut y = f64::from_bits(x.to_bits() / 3 + 0x2A9F_7893_782D_A1CE);
+    for _ in 0..4 {
+        y -= (y * y * y - x) / (3.0 * y * y);
+    }
+    y
+}
+
 #[inline]
 fn axpy(y: &State, a: f64, x: &State) -> State {
     let mut o = *y;
@@ -375,11 +390,13 @@ pub fn rosenbrock23(
             st.rejected += 1;
             continue;
         }
-        // (0.8/5)³: below it the factor is clamped at 5 (saves the cbrt).
+        // (0.8/5)³: below it the factor is clamped at 5; (0.8/0.2)³ = 64: above it at 0.2.
         let fac = if err <= 0.004_096 {
             5.0
+        } else if err >= 64.0 {
+            0.2
         } else {
-            (0.8 / err.cbrt()).clamp(0.2, 5.0)
+            (0.8 / cbrt_ieee(err)).clamp(0.2, 5.0)
         };
         if err > 1.0 {
             // (a trimmed last step may exceed the floor by rounding)
@@ -424,6 +441,16 @@ pub fn rosenbrock23(
 mod tests {
     use super::*;
     use crate::model::{Options, Params};
+
+    #[test]
+    fn cbrt_without_libm_is_the_cube_root() {
+        let mut x = 0.004_096f64;
+        while x < 64.0 {
+            let y = cbrt_ieee(x);
+            assert!((y / x.cbrt() - 1.0).abs() < 4e-16, "x = {x}: {y} vs {}", x.cbrt());
+            x *= 1.000_37;
+        }
+    }
 
     #[test]
     fn fixed_plan_counts() {
