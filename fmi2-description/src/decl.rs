@@ -85,12 +85,19 @@ macro_rules! fmi_enum {
 ///     /// Doc of the struct.
 ///     group: pub struct Name(causality, variability, initial) {
 ///         field: type [= start] => "fmiName" @ VR_CONST = value_reference,
-///             "description"[, unit "unit"][, min -1.0][, max 1.0];
+///             "description"[, unit "unit"][, min -1.0][, max 1.0]
+///             [, derivative_of STATE_VR][, depends [VR, ...]];
 ///         ...
 ///     }
 ///     ...
 /// }
 /// ```
+///
+/// `derivative_of X` makes the row the time derivative of the Real `X` (a
+/// continuous state of Model Exchange); `depends [..]` lists what the row is
+/// computed from (inputs, states, parameters; for a state with `initial =
+/// calculated`, what its start is computed from): `<ModelStructure>`'s
+/// `dependencies` are generated from these (see `xml`).
 ///
 /// Value references must be unique across base types (FMI allows a Real and
 /// an Integer to share one; these tables do not, so that a lookup is one
@@ -143,7 +150,8 @@ macro_rules! declare_variables {
             $group:ident : $gvis:vis struct $S:ident ( $causality:ident, $variability:ident, $initial:ident ) {
                 $(
                     $field:ident : $ty:ident $(= $start:expr)? => $name:literal @ $VR:ident = $vr:literal,
-                        $desc:literal $(, unit $unit:literal)? $(, min $min:literal)? $(, max $max:literal)? ;
+                        $desc:literal $(, unit $unit:literal)? $(, min $min:literal)? $(, max $max:literal)?
+                        $(, derivative_of $der:ident)? $(, depends [$($dep:ident),* $(,)?])? ;
                 )*
             }
         )*
@@ -166,6 +174,8 @@ macro_rules! declare_variables {
                     variability: $crate::declare_variables!(@variability $variability),
                     initial: $crate::declare_variables!(@initial $initial),
                     kind: $crate::declare_variables!(@kind $ty [$($start)?] [$($unit)?] [$($min)?] [$($max)?]),
+                    derivative_of: $crate::declare_variables!(@opt $(vr::$der)?),
+                    depends: $crate::declare_variables!(@deps $([$(vr::$dep),*])?),
                 };
             )* )*
         }
@@ -338,6 +348,9 @@ macro_rules! declare_variables {
 
     (@opt) => { None };
     (@opt $x:expr) => { Some($x) };
+
+    (@deps) => { None };
+    (@deps [$($d:expr),*]) => { Some(&[$($d),*]) };
 
     (@base f64) => { $crate::BaseType::Real };
     (@base i32) => { $crate::BaseType::Integer };

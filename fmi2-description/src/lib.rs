@@ -114,6 +114,16 @@ pub struct Variable {
     /// `None` means the FMI default for this causality/variability.
     pub initial: Option<Initial>,
     pub kind: Kind,
+    /// A Real that is the time derivative of a continuous state: the value
+    /// reference of that state (the `derivative` attribute; the state is then
+    /// a continuous state of Model Exchange, in the order of these rows).
+    pub derivative_of: Option<u32>,
+    /// What the variable is computed from (value references): the inputs,
+    /// continuous states and parameters its equation uses; for a continuous
+    /// state with `initial = calculated`, what its start is computed from.
+    /// `None`: not declared (an importer must assume "depends on all
+    /// knowns"). `<ModelStructure>`'s `dependencies` are generated from it.
+    pub depends: Option<&'static [u32]>,
 }
 
 impl Variable {
@@ -146,8 +156,16 @@ pub struct DefaultExperiment {
     pub step_size: f64,
 }
 
+/// The Model Exchange interface of a model (the `<ModelExchange>` element;
+/// the continuous states are the variables named by `derivative_of`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModelExchangeInfo {
+    /// `numberOfEventIndicators`.
+    pub number_of_event_indicators: u32,
+}
+
 /// Everything a model's `modelDescription.xml` is made of, besides what the
-/// FMI layer fixes (the Co-Simulation capabilities). One `const` per model.
+/// FMI layer fixes (the capabilities of each interface). One `const` per model.
 #[derive(Debug, Clone, Copy)]
 pub struct ModelInfo {
     pub model_name: &'static str,
@@ -162,6 +180,40 @@ pub struct ModelInfo {
     /// `logStatusWarning`, `logStatusError`, `logAll`) must be among them.
     pub log_categories: &'static [(&'static str, &'static str)],
     pub default_experiment: DefaultExperiment,
+    /// `Some`: the FMU also implements Model Exchange (same
+    /// modelIdentifier); `None`: Co-Simulation only.
+    pub model_exchange: Option<ModelExchangeInfo>,
+    /// `providesDirectionalDerivative` of every interface the FMU has.
+    pub provides_directional_derivative: bool,
+}
+
+impl ModelInfo {
+    /// Number of continuous states (rows with `derivative_of`).
+    pub const fn number_of_states(&self) -> usize {
+        let mut n = 0;
+        let mut i = 0;
+        while i < self.variables.len() {
+            if self.variables[i].derivative_of.is_some() {
+                n += 1;
+            }
+            i += 1;
+        }
+        n
+    }
+
+    /// Is the variable with this value reference a continuous state (a row
+    /// is its derivative)?
+    pub fn is_state(&self, vr: u32) -> bool {
+        self.variables.iter().any(|v| v.derivative_of == Some(vr))
+    }
+
+    /// Number of event indicators (0 without Model Exchange).
+    pub const fn number_of_event_indicators(&self) -> usize {
+        match self.model_exchange {
+            Some(me) => me.number_of_event_indicators as usize,
+            None => 0,
+        }
+    }
 }
 
 /// A value of one of the scalar base types (Strings are not supported by

@@ -1,12 +1,25 @@
-//! `modelDescription.xml` of an FMI 2.0 Co-Simulation FMU, written from
-//! typed structs (the schema's elements as serde structs, serialized by
-//! quick-xml) from a model's [`ModelInfo`]. The XML is never edited by hand.
+//! `modelDescription.xml` of an FMI 2.0 FMU (Co-Simulation, and Model
+//! Exchange when the model declares it), written from typed structs (the
+//! schema's elements as serde structs, serialized by quick-xml) from a
+//! model's [`ModelInfo`]. The XML is never edited by hand.
+//!
+//! `<ModelStructure>` is generated from the table: `<Outputs>` (a continuous
+//! state that is an output depends on itself; another output on the inputs
+//! and states of its `depends`), `<Derivatives>` (the rows with
+//! `derivative_of`, in table order: the state vector's order, with the inputs
+//! and states of their `depends`) and `<InitialUnknowns>` (outputs, states
+//! and derivatives with initial approx/calculated, calculated parameters; the
+//! knowns of initialization they depend on: their `depends` with every
+//! calculated state replaced by what its start depends on). A row without
+//! `depends` gets no `dependencies` attribute (it depends on all knowns).
 //!
 //! The GUID is a UUID v5 of the XML rendered with a placeholder GUID, so any
 //! change of the table (or of this generator's output) changes the GUID. The
 //! output is deterministic: no generation date, fixed attribute order.
 
-use crate::{BaseType, Causality, DefaultExperiment, Initial, Kind, ModelInfo, Unit, Variability, Variable};
+use crate::{
+    BaseType, Causality, DefaultExperiment, Initial, Kind, ModelExchangeInfo, ModelInfo, Unit, Variability, Variable,
+};
 use serde::{Serialize, Serializer};
 
 /// Stands in for the GUID while the GUID itself is derived.
@@ -30,6 +43,8 @@ pub struct ModelDescription {
     pub units: Vec<Unit>,
     pub log_categories: Vec<(&'static str, &'static str)>,
     pub default_experiment: DefaultExperiment,
+    pub model_exchange: Option<ModelExchangeInfo>,
+    pub provides_directional_derivative: bool,
 }
 
 /// The `initial` an FMI 2.0 importer assumes when the attribute is absent
@@ -189,6 +204,7 @@ pub fn check_rules(md: &ModelDescription) -> Vec<String> {
             }
         }
     }
+    check_structure(md, &mut errors);
     for (i, u) in md.units.iter().enumerate() {
         if md.units[..i].iter().any(|w| w.name == u.name) {
             errors.push(format!("unit {}: duplicate", u.name));
@@ -198,6 +214,50 @@ pub fn check_rules(md: &ModelDescription) -> Vec<String> {
         check_text(name, description, &mut errors);
     }
     errors
+}
+
+/// The rules on `derivative_of` and `depends` (the `<ModelStructure>` they
+/// generate must be valid).
+fn check_structure(md: &ModelDescription, errors: &mut Vec<String>) {
+    let by_vr = |vr: u32| md.variables.iter().filter(move |w| w.value_reference == vr);
+    for v in &md.variables {
+        let n = v.name;
+        if let Some(s) = v.derivative_of {
+            if v.kind.base_type() != BaseType::Real || v.variability != Variability::Continuous {
+                errors.push(format!("{n}: a derivative must be a continuous Real"));
+            }
+            match by_vr(s).find(|w| w.kind.base_type() == BaseType::Real) {
+                None => errors.push(format!("{n}: derivative_of value reference {s}: no Real variable has it")),
+                Some(w) => {
+                    if w.variability != Variability::Continuous || !matches!(w.causality, Causality::Output | Causality::Local) {
+                        errors.push(format!("{n}: the state {} must be a continuous output or local", w.name));
+                    }
+                    if w.derivative_of.is_some() {
+                        errors.push(format!("{n}: the state {} is itself a derivative (only first-order states)", w.name));
+                    }
+                }
+            }
+            if md.variables.iter().filter(|w| w.derivative_of == Some(s)).count() > 1 {
+                errors.push(format!("{n}: the state with value reference {s} has more than one derivative"));
+            }
+        }
+        for &d in v.depends.unwrap_or(&[]) {
+            let mut hits = by_vr(d);
+            match (hits.next(), hits.next()) {
+                (None, _) => errors.push(format!("{n}: depends on value reference {d}, which no variable has")),
+                (Some(_), Some(_)) => errors.push(format!("{n}: depends on value reference {d}, which is ambiguous")),
+                (Some(w), None) => {
+                    let state = md.is_state(w.value_reference);
+                    if !(state || matches!(w.causality, Causality::Input | Causality::Parameter)) {
+                        errors.push(format!("{n}: depends on {}, which is not an input, a parameter or a state", w.name));
+                    }
+                }
+            }
+        }
+    }
+    if md.model_exchange.is_none() && md.variables.iter().any(|v| v.derivative_of.is_some()) {
+        errors.push("the table declares derivatives but the model has no Model Exchange interface".into());
+    }
 }
 
 // ---- the schema's elements, as serde structs -------------------------------
@@ -236,6 +296,8 @@ struct FmiModelDescription<'a> {
     variable_naming_convention: &'a str,
     #[serde(rename = "@numberOfEventIndicators")]
     number_of_event_indicators: u32,
+    #[serde(rename = "ModelExchange", skip_serializing_if = "Option::is_none")]
+    model_exchange: Option<ModelExchangeEl<'a>>,
     #[serde(rename = "CoSimulation")]
     co_simulation: CoSimulation<'a>,
     #[serde(rename = "UnitDefinitions", skip_serializing_if = "Option::is_none")]
@@ -266,6 +328,27 @@ struct CoSimulation<'a> {
     max_output_derivative_order: u32,
     #[serde(rename = "@canRunAsynchronuously")]
     can_run_asynchronuously: bool,
+    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
+    can_be_instantiated_only_once_per_process: bool,
+    #[serde(rename = "@canNotUseMemoryManagementFunctions")]
+    can_not_use_memory_management_functions: bool,
+    #[serde(rename = "@canGetAndSetFMUstate")]
+    can_get_and_set_fmu_state: bool,
+    #[serde(rename = "@canSerializeFMUstate")]
+    can_serialize_fmu_state: bool,
+    #[serde(rename = "@providesDirectionalDerivative")]
+    provides_directional_derivative: bool,
+}
+
+/// The Model Exchange capabilities (what the generic FMI layer implements).
+#[derive(Serialize)]
+struct ModelExchangeEl<'a> {
+    #[serde(rename = "@modelIdentifier")]
+    model_identifier: &'a str,
+    #[serde(rename = "@needsExecutionTool")]
+    needs_execution_tool: bool,
+    #[serde(rename = "@completedIntegratorStepNotNeeded")]
+    completed_integrator_step_not_needed: bool,
     #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
     can_be_instantiated_only_once_per_process: bool,
     #[serde(rename = "@canNotUseMemoryManagementFunctions")]
@@ -367,6 +450,8 @@ enum TypeEl<'a> {
         max: Option<Real>,
         #[serde(rename = "@start", skip_serializing_if = "Option::is_none")]
         start: Option<Real>,
+        #[serde(rename = "@derivative", skip_serializing_if = "Option::is_none")]
+        derivative: Option<usize>,
     },
     Integer {
         #[serde(rename = "@min", skip_serializing_if = "Option::is_none")]
@@ -386,11 +471,14 @@ enum TypeEl<'a> {
     },
 }
 
-/// No `dependencies` attribute: "depends on all knowns", always valid.
+/// `dependencies` from the table's `depends` (absent: "depends on all
+/// knowns").
 #[derive(Serialize)]
 struct ModelStructure {
     #[serde(rename = "Outputs", skip_serializing_if = "Option::is_none")]
     outputs: Option<Unknowns>,
+    #[serde(rename = "Derivatives", skip_serializing_if = "Option::is_none")]
+    derivatives: Option<Unknowns>,
     #[serde(rename = "InitialUnknowns", skip_serializing_if = "Option::is_none")]
     initial_unknowns: Option<Unknowns>,
 }
@@ -405,6 +493,8 @@ struct Unknowns {
 struct Unknown {
     #[serde(rename = "@index")]
     index: usize,
+    #[serde(rename = "@dependencies", skip_serializing_if = "Option::is_none")]
+    dependencies: Option<String>,
 }
 
 fn causality_str(c: Causality) -> &'static str {
@@ -443,9 +533,15 @@ fn nonzero(x: i32) -> Option<i32> {
     (x != 0).then_some(x)
 }
 
-fn unknowns(indices: Vec<usize>) -> Option<Unknowns> {
-    (!indices.is_empty()).then(|| Unknowns {
-        unknowns: indices.into_iter().map(|index| Unknown { index }).collect(),
+fn unknowns(list: Vec<(usize, Option<Vec<usize>>)>) -> Option<Unknowns> {
+    (!list.is_empty()).then(|| Unknowns {
+        unknowns: list
+            .into_iter()
+            .map(|(index, deps)| Unknown {
+                index,
+                dependencies: deps.map(|d| d.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(" ")),
+            })
+            .collect(),
     })
 }
 
@@ -463,7 +559,87 @@ impl ModelDescription {
             units: info.units.to_vec(),
             log_categories: info.log_categories.to_vec(),
             default_experiment: info.default_experiment,
+            model_exchange: info.model_exchange,
+            provides_directional_derivative: info.provides_directional_derivative,
         }
+    }
+
+    /// 1-based index (ModelVariables order) of the variable with this value
+    /// reference (the tables' value references are unique across types).
+    pub fn index_of(&self, vr: u32) -> Option<usize> {
+        self.variables.iter().position(|v| v.value_reference == vr).map(|i| i + 1)
+    }
+
+    /// Is the variable with this value reference a continuous state (some
+    /// row is its derivative)?
+    pub fn is_state(&self, vr: u32) -> bool {
+        self.variables.iter().any(|v| v.derivative_of == Some(vr))
+    }
+
+    /// 1-based indices of the derivatives (the `<Derivatives>` list: the
+    /// order of the continuous-state vector).
+    pub fn derivative_indices(&self) -> Vec<usize> {
+        self.variables
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.derivative_of.is_some())
+            .map(|(i, _)| i + 1)
+            .collect()
+    }
+
+    /// Continuous-time dependencies (sorted 1-based indices of the inputs
+    /// and states) of `v`: a state depends on itself; otherwise the inputs
+    /// and states of its `depends` (`None` when it declares none).
+    pub fn ct_dependencies(&self, v: &Variable) -> Option<Vec<usize>> {
+        if self.is_state(v.value_reference) {
+            return self.index_of(v.value_reference).map(|i| vec![i]);
+        }
+        let deps = v.depends?;
+        let mut out: Vec<usize> = deps
+            .iter()
+            .filter_map(|&d| {
+                let w = self.variables.iter().find(|w| w.value_reference == d)?;
+                (w.causality == Causality::Input || self.is_state(d)).then(|| self.index_of(d)).flatten()
+            })
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        Some(out)
+    }
+
+    /// Is `w` a known of Initialization Mode (an input, or a variable with
+    /// initial = exact: parameters, states with exact start values)?
+    fn known_at_init(w: &Variable) -> bool {
+        w.causality == Causality::Input || effective_initial(w) == Some(Initial::Exact)
+    }
+
+    /// Initialization dependencies (sorted 1-based indices of the knowns of
+    /// Initialization Mode) of `v`: its `depends` with every calculated
+    /// state replaced by the dependencies of its start (`None` if any of
+    /// them is undeclared).
+    pub fn init_dependencies(&self, v: &Variable) -> Option<Vec<usize>> {
+        let mut out = Vec::new();
+        self.collect_init(v, &mut out, 0)?;
+        out.sort_unstable();
+        out.dedup();
+        Some(out)
+    }
+
+    fn collect_init(&self, v: &Variable, out: &mut Vec<usize>, depth: usize) -> Option<()> {
+        if depth > self.variables.len() {
+            return None; // a cycle: no claim
+        }
+        for &d in v.depends? {
+            let w = self.variables.iter().find(|w| w.value_reference == d)?;
+            if Self::known_at_init(w) {
+                out.push(self.index_of(d)?);
+            } else if w.value_reference == v.value_reference {
+                return None;
+            } else {
+                self.collect_init(w, out, depth + 1)?;
+            }
+        }
+        Some(())
     }
 
     /// 1-based indices (ModelVariables order) of the outputs.
@@ -476,18 +652,20 @@ impl ModelDescription {
             .collect()
     }
 
-    /// 1-based indices of the InitialUnknowns of a Co-Simulation FMU: outputs
-    /// with initial approx/calculated and calculated parameters, in index order.
+    /// 1-based indices of the InitialUnknowns: outputs with initial
+    /// approx/calculated, calculated parameters, and the continuous states and
+    /// derivatives with initial approx/calculated, in index order.
     pub fn initial_unknown_indices(&self) -> Vec<usize> {
         self.variables
             .iter()
             .enumerate()
-            .filter(|(_, v)| match v.causality {
-                Causality::Output => {
-                    matches!(effective_initial(v), Some(Initial::Approx) | Some(Initial::Calculated))
+            .filter(|(_, v)| {
+                let calc = matches!(effective_initial(v), Some(Initial::Approx) | Some(Initial::Calculated));
+                match v.causality {
+                    Causality::CalculatedParameter => true,
+                    Causality::Output => calc,
+                    _ => calc && (v.derivative_of.is_some() || self.is_state(v.value_reference)),
                 }
-                Causality::CalculatedParameter => true,
-                _ => false,
             })
             .map(|(i, _)| i + 1)
             .collect()
@@ -507,7 +685,17 @@ impl ModelDescription {
                 "fmi2_description {GENERATOR_VERSION} (Rust, generated from the variable table)"
             ),
             variable_naming_convention: "flat",
-            number_of_event_indicators: 0,
+            number_of_event_indicators: self.model_exchange.map_or(0, |m| m.number_of_event_indicators),
+            model_exchange: self.model_exchange.map(|_| ModelExchangeEl {
+                model_identifier: self.model_identifier,
+                needs_execution_tool: false,
+                completed_integrator_step_not_needed: true,
+                can_be_instantiated_only_once_per_process: false,
+                can_not_use_memory_management_functions: true,
+                can_get_and_set_fmu_state: true,
+                can_serialize_fmu_state: true,
+                provides_directional_derivative: self.provides_directional_derivative,
+            }),
             co_simulation: CoSimulation {
                 model_identifier: self.model_identifier,
                 needs_execution_tool: false,
@@ -519,7 +707,7 @@ impl ModelDescription {
                 can_not_use_memory_management_functions: true,
                 can_get_and_set_fmu_state: true,
                 can_serialize_fmu_state: true,
-                provides_directional_derivative: false,
+                provides_directional_derivative: self.provides_directional_derivative,
             },
             unit_definitions: (!self.units.is_empty()).then(|| UnitDefinitions {
                 units: self
@@ -566,6 +754,7 @@ impl ModelDescription {
                                 min: min.map(Real),
                                 max: max.map(Real),
                                 start: start.map(Real),
+                                derivative: v.derivative_of.and_then(|s| self.index_of(s)),
                             },
                             Kind::Integer { start, min, max } => TypeEl::Integer { min, max, start },
                             Kind::Boolean { start } => TypeEl::Boolean { start },
@@ -575,8 +764,21 @@ impl ModelDescription {
                     .collect(),
             },
             model_structure: ModelStructure {
-                outputs: unknowns(self.output_indices()),
-                initial_unknowns: unknowns(self.initial_unknown_indices()),
+                outputs: unknowns(
+                    self.output_indices().into_iter().map(|i| (i, self.ct_dependencies(&self.variables[i - 1]))).collect(),
+                ),
+                derivatives: unknowns(
+                    self.derivative_indices()
+                        .into_iter()
+                        .map(|i| (i, self.ct_dependencies(&self.variables[i - 1])))
+                        .collect(),
+                ),
+                initial_unknowns: unknowns(
+                    self.initial_unknown_indices()
+                        .into_iter()
+                        .map(|i| (i, self.init_dependencies(&self.variables[i - 1])))
+                        .collect(),
+                ),
             },
         }
     }

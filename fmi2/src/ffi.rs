@@ -1,7 +1,9 @@
-//! The bodies of the exported FMI 2.0 functions (common + Co-Simulation),
-//! generic over the model, and [`export_fmi2!`](crate::export_fmi2), which
-//! exports them as the `fmi2*` C symbols for one model type (one call in the
-//! model's crate).
+//! The bodies of the exported FMI 2.0 functions (common, Co-Simulation and
+//! Model Exchange), generic over the model, and
+//! [`export_fmi2!`](crate::export_fmi2), which exports them as the `fmi2*` C
+//! symbols for one model type (one call in the model's crate): the 34
+//! functions of Co-Simulation, or with `model_exchange` the 44 of both
+//! interfaces.
 //!
 //! Each function: guards against unwinding, checks the component pointer
 //! against the live-instance set (NULL, freed, foreign → fmi2Error, nothing
@@ -15,9 +17,9 @@ use std::ffi::{c_char, c_int, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use crate::instance::{call_logger, opt_str, Fail, Instance, Sink, CAT_ALL, CAT_ERROR, CAT_WARNING};
-use crate::model::{CoSimulation, Model};
+use crate::model::{CoSimulation, Model, ModelExchange};
 use crate::registry;
-use crate::state::{mask, Mask};
+use crate::state::{mask, Interface, Mask};
 use crate::types::*;
 use crate::uri;
 
@@ -108,6 +110,10 @@ pub unsafe fn set_debug_logging<M: Model>(
 
 // ---- creation and destruction of instances ---------------------------------
 
+/// fmi2Instantiate. `model_exchange`: the binary exports the Model Exchange
+/// functions too (the `model_exchange` form of [`export_fmi2!`]); otherwise
+/// fmuType fmi2ModelExchange is refused.
+#[allow(clippy::too_many_arguments)]
 pub unsafe fn instantiate<M: CoSimulation>(
     instance_name: fmi2String,
     fmu_type: c_int,
@@ -116,9 +122,10 @@ pub unsafe fn instantiate<M: CoSimulation>(
     functions: *const fmi2CallbackFunctions,
     _visible: fmi2Boolean,
     logging_on: fmi2Boolean,
+    model_exchange: bool,
 ) -> fmi2Component {
     catch_unwind(AssertUnwindSafe(|| {
-        instantiate_inner::<M>(instance_name, fmu_type, guid, resource_location, functions, logging_on)
+        instantiate_inner::<M>(instance_name, fmu_type, guid, resource_location, functions, logging_on, model_exchange)
     }))
     .unwrap_or(std::ptr::null_mut())
 }
@@ -130,6 +137,7 @@ unsafe fn instantiate_inner<M: CoSimulation>(
     resource_location: fmi2String,
     functions: *const fmi2CallbackFunctions,
     logging_on: fmi2Boolean,
+    model_exchange: bool,
 ) -> fmi2Component {
     // Without callbacks or a logger nothing can be reported.
     if functions.is_null() {
@@ -148,13 +156,14 @@ unsafe fn instantiate_inner<M: CoSimulation>(
     if instance_name.is_null() {
         return refuse("instanceName is NULL");
     }
-    match fmi2Type::from_raw(fmu_type) {
-        Some(fmi2Type::fmi2CoSimulation) => {}
+    let interface = match fmi2Type::from_raw(fmu_type) {
+        Some(fmi2Type::fmi2CoSimulation) => Interface::CoSimulation,
+        Some(fmi2Type::fmi2ModelExchange) if model_exchange => Interface::ModelExchange,
         Some(fmi2Type::fmi2ModelExchange) => {
             return refuse("this FMU implements Co-Simulation only, fmuType fmi2ModelExchange is not supported")
         }
         None => return refuse(&format!("unknown fmuType {fmu_type}")),
-    }
+    };
     let Some(guid) = opt_str(guid) else {
         return refuse("fmuGUID is NULL or not UTF-8");
     };
@@ -165,8 +174,12 @@ unsafe fn instantiate_inner<M: CoSimulation>(
             M::GUID
         ));
     }
-    let mut inst =
-        Instance::<M>::new(&name_c.to_string_lossy(), Sink::Callback { logger, env }, logging_on != fmi2False);
+    let mut inst = Instance::<M>::with_interface(
+        &name_c.to_string_lossy(),
+        Sink::Callback { logger, env },
+        logging_on != fmi2False,
+        interface,
+    );
     match opt_str(resource_location) {
         None if resource_location.is_null() => {
             inst.log(fmi2Status::fmi2Warning, CAT_WARNING, "fmi2Instantiate: fmuResourceLocation is NULL")
@@ -222,6 +235,11 @@ pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Statu
 
 pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
     with::<M>(c, |i| i.exit_initialization_mode())
+}
+
+/// fmi2ExitInitializationMode of a model with both interfaces.
+pub unsafe fn exit_initialization_mode_me<M: ModelExchange>(c: fmi2Component) -> fmi2Status {
+    with::<M>(c, |i| i.exit_initialization_mode_me())
 }
 
 pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
@@ -337,8 +355,26 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
 
 // ---- derivatives --------------------------------------------------------------
 
-pub unsafe fn get_directional_derivative<M: CoSimulation>(c: fmi2Component) -> fmi2Status {
-    with::<M>(c, |i| i.get_directional_derivative())
+pub unsafe fn get_directional_derivative<M: Model>(
+    c: fmi2Component,
+    v_unknown: *const fmi2ValueReference,
+    n_unknown: usize,
+    v_known: *const fmi2ValueReference,
+    n_known: usize,
+    dv_known: *const fmi2Real,
+    dv_unknown: *mut fmi2Real,
+) -> fmi2Status {
+    with::<M>(c, |i| {
+        let f = "fmi2GetDirectionalDerivative";
+        let m = mask::GET_DIRECTIONAL_DERIVATIVE;
+        let (Some(unknowns), Some(knowns)) = (slice(v_unknown, n_unknown), slice(v_known, n_known)) else {
+            return reject(i, f, m, "vUnknown_ref[] or vKnown_ref[] is NULL with a length > 0");
+        };
+        let (Some(seed), Some(out)) = (slice(dv_known, n_known), slice_mut(dv_unknown, n_unknown)) else {
+            return reject(i, f, m, "dvKnown[] or dvUnknown[] is NULL with a length > 0");
+        };
+        i.get_directional_derivative(unknowns, knowns, seed, out)
+    })
 }
 
 pub unsafe fn set_real_input_derivatives<M: CoSimulation>(c: fmi2Component) -> fmi2Status {
@@ -383,6 +419,81 @@ status_getter!(get_integer_status, fmi2Integer, get_integer_status, "fmi2GetInte
 status_getter!(get_boolean_status, fmi2Boolean, get_boolean_status, "fmi2GetBooleanStatus");
 status_getter!(get_string_status, fmi2String, get_string_status, "fmi2GetStringStatus");
 
+// ---- Model Exchange -------------------------------------------------------------
+
+pub unsafe fn enter_event_mode<M: ModelExchange>(c: fmi2Component) -> fmi2Status {
+    with::<M>(c, |i| i.enter_event_mode())
+}
+
+pub unsafe fn new_discrete_states<M: ModelExchange>(c: fmi2Component, info: *mut fmi2EventInfo) -> fmi2Status {
+    with::<M>(c, |i| {
+        if info.is_null() {
+            return reject(i, "fmi2NewDiscreteStates", mask::NEW_DISCRETE_STATES, "eventInfo is NULL");
+        }
+        i.new_discrete_states(&mut *info)
+    })
+}
+
+pub unsafe fn enter_continuous_time_mode<M: ModelExchange>(c: fmi2Component) -> fmi2Status {
+    with::<M>(c, |i| i.enter_continuous_time_mode())
+}
+
+pub unsafe fn completed_integrator_step<M: ModelExchange>(
+    c: fmi2Component,
+    no_set_fmu_state_prior: fmi2Boolean,
+    enter_event_mode: *mut fmi2Boolean,
+    terminate_simulation: *mut fmi2Boolean,
+) -> fmi2Status {
+    with::<M>(c, |i| {
+        if enter_event_mode.is_null() || terminate_simulation.is_null() {
+            return reject(
+                i,
+                "fmi2CompletedIntegratorStep",
+                mask::COMPLETED_INTEGRATOR_STEP,
+                "enterEventMode or terminateSimulation is NULL",
+            );
+        }
+        i.completed_integrator_step(no_set_fmu_state_prior != fmi2False, &mut *enter_event_mode, &mut *terminate_simulation)
+    })
+}
+
+pub unsafe fn set_time<M: ModelExchange>(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+    with::<M>(c, |i| i.set_time(time))
+}
+
+pub unsafe fn set_continuous_states<M: ModelExchange>(c: fmi2Component, x: *const fmi2Real, nx: usize) -> fmi2Status {
+    with::<M>(c, |i| {
+        let Some(x) = slice(x, nx) else {
+            return reject(i, "fmi2SetContinuousStates", mask::SET_CONTINUOUS_STATES, "x[] is NULL with nx > 0");
+        };
+        i.set_continuous_states(x)
+    })
+}
+
+macro_rules! me_getter {
+    ($name:ident, $method:ident, $mask:expr, $cname:literal, $arg:literal) => {
+        pub unsafe fn $name<M: ModelExchange>(c: fmi2Component, out: *mut fmi2Real, n: usize) -> fmi2Status {
+            with::<M>(c, |i| {
+                let Some(out) = slice_mut(out, n) else {
+                    return reject(i, $cname, $mask, concat!($arg, "[] is NULL with a length > 0"));
+                };
+                i.$method(out)
+            })
+        }
+    };
+}
+
+me_getter!(get_derivatives, get_derivatives, mask::GET_DERIVATIVES, "fmi2GetDerivatives", "derivatives");
+me_getter!(get_event_indicators, get_event_indicators, mask::GET_EVENT_INDICATORS, "fmi2GetEventIndicators", "eventIndicators");
+me_getter!(get_continuous_states, get_continuous_states, mask::GET_CONTINUOUS_STATES, "fmi2GetContinuousStates", "x");
+me_getter!(
+    get_nominals_of_continuous_states,
+    get_nominals_of_continuous_states,
+    mask::GET_NOMINALS_OF_CONTINUOUS_STATES,
+    "fmi2GetNominalsOfContinuousStates",
+    "x_nominal"
+);
+
 /// Exports the 34 functions of the FMI 2.0 API (common + Co-Simulation) as
 /// `#[no_mangle] extern "C"` symbols for the model type `$M` (a
 /// [`CoSimulation`]). Call it once, at the root of the model's cdylib crate:
@@ -391,11 +502,86 @@ status_getter!(get_string_status, fmi2String, get_string_status, "fmi2GetStringS
 /// fmi2::export_fmi2!(crate::model::TrackedVehicle);
 /// ```
 ///
-/// Model Exchange will add an `export_fmi2!(me: Type)` form (the ME
-/// functions) next to this one.
+/// With `model_exchange` (`$M` also a [`ModelExchange`], its `INFO`
+/// declaring Model Exchange) it exports the 10 Model Exchange functions too,
+/// and fmi2Instantiate accepts both fmuTypes:
+///
+/// ```ignore
+/// fmi2::export_fmi2!(crate::model::TrackedVehicle, model_exchange);
+/// ```
 #[macro_export]
 macro_rules! export_fmi2 {
     ($M:ty) => {
+        $crate::export_fmi2!(@all $M, cs);
+    };
+    ($M:ty, model_exchange) => {
+        const _: () = assert!(
+            <$M as $crate::Model>::INFO.model_exchange.is_some(),
+            "export_fmi2!(.., model_exchange): the model's INFO declares no Model Exchange"
+        );
+        $crate::export_fmi2!(@all $M, me);
+    };
+    (@flag cs) => { false };
+    (@flag me) => { true };
+    (@exit $M:ty, cs, $c:expr) => { $crate::ffi::exit_initialization_mode::<$M>($c) };
+    (@exit $M:ty, me, $c:expr) => { $crate::ffi::exit_initialization_mode_me::<$M>($c) };
+    (@me_functions $M:ty, cs) => {};
+    (@me_functions $M:ty, me) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+            ffi::enter_event_mode::<$M>(c)
+        }
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2NewDiscreteStates(c: fmi2Component, eventInfo: *mut fmi2EventInfo) -> fmi2Status {
+            ffi::new_discrete_states::<$M>(c, eventInfo)
+        }
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+            ffi::enter_continuous_time_mode::<$M>(c)
+        }
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+            c: fmi2Component,
+            noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+            enterEventMode: *mut fmi2Boolean,
+            terminateSimulation: *mut fmi2Boolean,
+        ) -> fmi2Status {
+            ffi::completed_integrator_step::<$M>(c, noSetFMUStatePriorToCurrentPoint, enterEventMode, terminateSimulation)
+        }
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+            ffi::set_time::<$M>(c, time)
+        }
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, nx: usize) -> fmi2Status {
+            ffi::set_continuous_states::<$M>(c, x, nx)
+        }
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2GetDerivatives(c: fmi2Component, derivatives: *mut fmi2Real, nx: usize) -> fmi2Status {
+            ffi::get_derivatives::<$M>(c, derivatives, nx)
+        }
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2GetEventIndicators(
+            c: fmi2Component,
+            eventIndicators: *mut fmi2Real,
+            ni: usize,
+        ) -> fmi2Status {
+            ffi::get_event_indicators::<$M>(c, eventIndicators, ni)
+        }
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2GetContinuousStates(c: fmi2Component, x: *mut fmi2Real, nx: usize) -> fmi2Status {
+            ffi::get_continuous_states::<$M>(c, x, nx)
+        }
+        #[no_mangle]
+        pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+            c: fmi2Component,
+            x_nominal: *mut fmi2Real,
+            nx: usize,
+        ) -> fmi2Status {
+            ffi::get_nominals_of_continuous_states::<$M>(c, x_nominal, nx)
+        }
+    };
+    (@all $M:ty, $kind:ident) => {
         /// The exported FMI 2.0 functions of this FMU (generated by `fmi2::export_fmi2!`).
         #[allow(non_snake_case, clippy::missing_safety_doc)]
         pub mod fmi2_exports {
@@ -431,7 +617,16 @@ macro_rules! export_fmi2 {
                 visible: fmi2Boolean,
                 loggingOn: fmi2Boolean,
             ) -> fmi2Component {
-                ffi::instantiate::<$M>(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn)
+                ffi::instantiate::<$M>(
+                    instanceName,
+                    fmuType,
+                    fmuGUID,
+                    fmuResourceLocation,
+                    functions,
+                    visible,
+                    loggingOn,
+                    $crate::export_fmi2!(@flag $kind),
+                )
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
@@ -454,7 +649,7 @@ macro_rules! export_fmi2 {
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-                ffi::exit_initialization_mode::<$M>(c)
+                $crate::export_fmi2!(@exit $M, $kind, c)
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
@@ -577,14 +772,14 @@ macro_rules! export_fmi2 {
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
                 c: fmi2Component,
-                _vUnknown_ref: *const fmi2ValueReference,
-                _nUnknown: usize,
-                _vKnown_ref: *const fmi2ValueReference,
-                _nKnown: usize,
-                _dvKnown: *const fmi2Real,
-                _dvUnknown: *mut fmi2Real,
+                vUnknown_ref: *const fmi2ValueReference,
+                nUnknown: usize,
+                vKnown_ref: *const fmi2ValueReference,
+                nKnown: usize,
+                dvKnown: *const fmi2Real,
+                dvUnknown: *mut fmi2Real,
             ) -> fmi2Status {
-                ffi::get_directional_derivative::<$M>(c)
+                ffi::get_directional_derivative::<$M>(c, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown)
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
@@ -651,6 +846,8 @@ macro_rules! export_fmi2 {
             ) -> fmi2Status {
                 ffi::get_string_status::<$M>(c, s, value)
             }
+
+            $crate::export_fmi2!(@me_functions $M, $kind);
         }
     };
 }

@@ -1,6 +1,9 @@
 //! One FMU instance: the model, the state machine, logging, the checks of
 //! value references, values and call sequences. Generic over the model
-//! (`M: Model`); the Co-Simulation functions need `M: CoSimulation`.
+//! (`M: Model`); the Co-Simulation functions need `M: CoSimulation`, the
+//! Model Exchange ones `M: ModelExchange`. The interface type is chosen at
+//! creation ([`Instance::with_interface`]); a function of the other type is
+//! refused (by its state mask, or in a common state by [`Instance::require`]).
 //!
 //! Every FMI call goes through [`Instance::api`]: it checks the state mask,
 //! catches panics, logs errors and applies the error policy (see the crate
@@ -12,9 +15,9 @@ use std::path::PathBuf;
 
 use fmi2_description::{check_set, BaseType, Causality, Value, Variability, Variable};
 
-use crate::model::{CoSimulation, Model, ModelError};
+use crate::model::{CoSimulation, EventUpdate, Model, ModelError, ModelExchange, ModelResult};
 use crate::serial::{self, Setup};
-use crate::state::{mask, Mask, State};
+use crate::state::{mask, Interface, Mask, State};
 use crate::types::*;
 
 pub const CAT_EVENTS: &str = "logEvents";
@@ -101,6 +104,8 @@ pub struct Instance<M: Model> {
     magic: u64,
     pub model: M,
     pub state: State,
+    /// Model Exchange or Co-Simulation (fmi2Instantiate's fmuType).
+    pub interface: Interface,
     pub setup: Setup,
     pub name: CString,
     pub resource_dir: Option<PathBuf>,
@@ -159,7 +164,13 @@ const CAT_I_ERROR: usize = 2;
 const CAT_I_ALL: usize = 3;
 
 impl<M: Model> Instance<M> {
+    /// A Co-Simulation instance.
     pub fn new(name: &str, sink: Sink, logging_on: bool) -> Self {
+        Self::with_interface(name, sink, logging_on, Interface::CoSimulation)
+    }
+
+    /// An instance of the given interface type.
+    pub fn with_interface(name: &str, sink: Sink, logging_on: bool, interface: Interface) -> Self {
         let cats = LAYER_CATEGORIES.map(category_bit::<M>);
         let n = M::INFO.log_categories.len().min(64);
         let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
@@ -171,6 +182,7 @@ impl<M: Model> Instance<M> {
             magic: INSTANCE_MAGIC,
             model: M::new(),
             state: State::Instantiated,
+            interface,
             setup: Setup::default(),
             name: c_string(name),
             resource_dir: None,
@@ -283,6 +295,19 @@ impl<M: Model> Instance<M> {
         self.log_at(CAT_I_WARNING, status, message);
     }
 
+    /// Refuse a function of the other interface type (called inside a
+    /// function's body, after its state mask).
+    pub fn require(&self, interface: Interface, func: &str) -> Res<()> {
+        if self.interface == interface {
+            Ok(())
+        } else {
+            fail(format!(
+                "{func} is a {interface} function; this instance was instantiated with fmuType {}",
+                self.interface.fmi_name()
+            ))
+        }
+    }
+
     // ---- common functions -------------------------------------------------
 
     pub fn set_debug_logging(&mut self, logging_on: bool, categories: &[&str]) -> fmi2Status {
@@ -347,11 +372,25 @@ impl<M: Model> Instance<M> {
         })
     }
 
-    /// Co-Simulation: to StepComplete (Model Exchange will go to EventMode).
+    /// Co-Simulation: to StepComplete. (A Model Exchange instance goes to
+    /// EventMode through [`Instance::exit_initialization_mode_me`].)
     pub fn exit_initialization_mode(&mut self) -> fmi2Status {
+        self.exit_initialization_with(None)
+    }
+
+    fn exit_initialization_with(&mut self, me_start: Option<fn(&mut M) -> ModelResult<()>>) -> fmi2Status {
         self.api("fmi2ExitInitializationMode", mask::EXIT_INITIALIZATION_MODE, |i| {
+            if i.interface == Interface::ModelExchange && me_start.is_none() {
+                return fail("internal error: a Model Exchange instance of a model without Model Exchange");
+            }
             i.model.exit_initialization().map_err(model_fail)?;
-            i.state = State::StepComplete;
+            match me_start {
+                Some(start) if i.interface == Interface::ModelExchange => {
+                    start(&mut i.model).map_err(model_fail)?;
+                    i.state = State::EventMode;
+                }
+                _ => i.state = State::StepComplete,
+            }
             if i.cat_on(CAT_I_EVENTS) {
                 let msg = format!("initialized at t = {}", i.model.time());
                 i.log_at(CAT_I_EVENTS, fmi2Status::fmi2OK, &msg);
@@ -392,6 +431,25 @@ impl<M: Model> Instance<M> {
     /// variability (fixed parameters only before initialization) and the
     /// declaration (finite, parameters within min/max).
     fn check_set_value(&self, v: &Variable, x: Value) -> Res<()> {
+        if matches!(self.state, State::EventMode | State::ContinuousTimeMode) {
+            // Model Exchange after initialization. A superset of the
+            // standard (as Reference-FMUs): a continuous state may be set
+            // with fmi2SetReal too (what fmi2SetContinuousStates does for all
+            // of them; CasADi's DaeBuilder sets states this way).
+            if matches!(v.causality, Causality::Output | Causality::Local) && M::INFO.is_state(v.value_reference) {
+                return fmi2_description::check_value(v, x).map_err(Fail);
+            }
+            if self.state == State::ContinuousTimeMode
+                && !(v.causality == Causality::Input && v.variability == Variability::Continuous)
+                && v.causality != Causality::Output
+            {
+                return fail(format!(
+                    "Illegal call sequence: variable {} (value reference {}) cannot be set in ContinuousTimeMode \
+                     (only continuous inputs and continuous states; parameters before initialization)",
+                    v.name, v.value_reference
+                ));
+            }
+        }
         if v.causality == Causality::Parameter
             && v.variability != Variability::Tunable
             && !matches!(self.state, State::Instantiated | State::InitializationMode)
@@ -473,18 +531,18 @@ impl<M: Model> Instance<M> {
     }
 
     pub fn set_integer(&mut self, vrs: &[fmi2ValueReference], values: &[fmi2Integer]) -> fmi2Status {
-        self.api("fmi2SetInteger", mask::SET, |i| i.set_values(vrs, values))
+        self.api("fmi2SetInteger", mask::SET_NON_REAL, |i| i.set_values(vrs, values))
     }
 
     pub fn set_boolean(&mut self, vrs: &[fmi2ValueReference], values: &[fmi2Boolean]) -> fmi2Status {
         // SAFETY: CBool is repr(transparent) over fmi2Boolean.
         let values = unsafe { std::slice::from_raw_parts(values.as_ptr() as *const CBool, values.len()) };
-        self.api("fmi2SetBoolean", mask::SET, |i| i.set_values(vrs, values))
+        self.api("fmi2SetBoolean", mask::SET_NON_REAL, |i| i.set_values(vrs, values))
     }
 
     /// `values` are already-checked C strings (None for a NULL entry).
     pub fn set_string(&mut self, vrs: &[fmi2ValueReference], values: &[Option<&str>]) -> fmi2Status {
-        self.api("fmi2SetString", mask::SET, |i| {
+        self.api("fmi2SetString", mask::SET_NON_REAL, |i| {
             for &vr in vrs {
                 let v = Self::lookup(BaseType::String, vr)?;
                 if let Err(e) = fmi2_description::check_settable(v) {
@@ -497,6 +555,54 @@ impl<M: Model> Instance<M> {
                     return fail(format!("value[] for {name} is NULL or not UTF-8"));
                 };
                 i.model.set_string(vr, x).map_err(model_fail)?;
+            }
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    // ---- directional derivatives -------------------------------------------
+
+    /// fmi2GetDirectionalDerivative (both interface types): `dv_unknown =
+    /// J dv_known` with `J` the partial derivatives of the unknowns (outputs
+    /// or state derivatives) with respect to the knowns (inputs or
+    /// continuous states) at the current point, from the model (exact; see
+    /// [`Model::directional_derivative`]).
+    pub fn get_directional_derivative(
+        &mut self,
+        unknowns: &[fmi2ValueReference],
+        knowns: &[fmi2ValueReference],
+        dv_known: &[fmi2Real],
+        dv_unknown: &mut [fmi2Real],
+    ) -> fmi2Status {
+        self.api("fmi2GetDirectionalDerivative", mask::GET_DIRECTIONAL_DERIVATIVE, |i| {
+            if !M::INFO.provides_directional_derivative {
+                return fail("this FMU does not provide directional derivatives (providesDirectionalDerivative=\"false\")");
+            }
+            for &vr in unknowns {
+                let v = Self::lookup(BaseType::Real, vr)?;
+                if !(v.causality == Causality::Output || v.derivative_of.is_some()) {
+                    return fail(format!(
+                        "vUnknown_ref: {} (value reference {vr}) is not an output or a state derivative",
+                        v.name
+                    ));
+                }
+            }
+            for &vr in knowns {
+                let v = Self::lookup(BaseType::Real, vr)?;
+                if !(v.causality == Causality::Input || M::INFO.is_state(vr)) {
+                    return fail(format!(
+                        "vKnown_ref: {} (value reference {vr}) is not an input or a continuous state",
+                        v.name
+                    ));
+                }
+            }
+            if let Some(k) = dv_known.iter().position(|x| !x.is_finite()) {
+                return fail(format!("dvKnown[{k}] = {} is not finite", dv_known[k]));
+            }
+            i.model.directional_derivative(unknowns, knowns, dv_known, dv_unknown).map_err(model_fail)?;
+            if let Some(k) = dv_unknown.iter().position(|x| !x.is_finite()) {
+                let name = M::lookup(BaseType::Real, unknowns[k]).map_or("?", |v| v.name);
+                return fail(format!("the derivative of {name} is not finite ({})", dv_unknown[k]));
             }
             Ok(fmi2Status::fmi2OK)
         })
@@ -563,7 +669,7 @@ impl<M: Model> Instance<M> {
     /// Serialize the state behind `state` into the reused buffer.
     unsafe fn encode(&mut self, state: fmi2FMUstate) -> Res<()> {
         let snap = snapshot_ref::<M>(&self.fmu_states, state)?;
-        serial::encode_instance(M::GUID, snap.state, &snap.setup, &snap.model, &mut self.blob);
+        serial::encode_instance(M::GUID, snap.state, self.interface, &snap.setup, &snap.model, &mut self.blob);
         Ok(())
     }
 
@@ -607,7 +713,14 @@ impl<M: Model> Instance<M> {
             if slot.is_null() {
                 return fail("FMUstate is NULL");
             }
-            let (state, setup, model) = serial::decode_instance::<M>(M::GUID, bytes, M::initialized).map_err(Fail)?;
+            let (state, interface, setup, model) =
+                serial::decode_instance::<M>(M::GUID, bytes, M::initialized).map_err(Fail)?;
+            if interface != i.interface {
+                return fail(format!(
+                    "serialized FMU state is of a {interface} instance, this instance is {}",
+                    i.interface.fmi_name()
+                ));
+            }
             model
                 .check_restored()
                 .map_err(|e| Fail(format!("serialized FMU state is not valid: {}", e.message())))?;
@@ -635,6 +748,7 @@ impl<M: CoSimulation> Instance<M> {
 
     pub fn do_step(&mut self, current: f64, step: f64, _no_set_fmu_state_prior: bool) -> fmi2Status {
         self.api("fmi2DoStep", mask::DO_STEP, |i| {
+            i.require(Interface::CoSimulation, "fmi2DoStep")?;
             if !current.is_finite() {
                 return fail(format!("currentCommunicationPoint = {current} is not finite"));
             }
@@ -698,6 +812,7 @@ impl<M: CoSimulation> Instance<M> {
     /// Per the standard, a status the slave cannot give returns fmi2Discard.
     pub fn get_status(&mut self, kind: i32, _value: &mut std::ffi::c_int) -> fmi2Status {
         self.api("fmi2GetStatus", mask::GET_STATUS, |i| {
+            i.require(Interface::CoSimulation, "fmi2GetStatus")?;
             let k = Self::status_kind(kind)?;
             i.status_not_available("fmi2GetStatus", k)
         })
@@ -706,7 +821,7 @@ impl<M: CoSimulation> Instance<M> {
     /// fmi2LastSuccessfulTime: the end of the last completed step (after a
     /// discarded step: where the instance stayed).
     pub fn get_real_status(&mut self, kind: i32, value: &mut fmi2Real) -> fmi2Status {
-        self.api("fmi2GetRealStatus", mask::GET_STATUS, |i| match Self::status_kind(kind)? {
+        self.api("fmi2GetRealStatus", mask::GET_STATUS, |i| match (i.require(Interface::CoSimulation, "fmi2GetRealStatus")?, Self::status_kind(kind)?).1 {
             fmi2StatusKind::fmi2LastSuccessfulTime => {
                 *value = i.model.time();
                 Ok(fmi2Status::fmi2OK)
@@ -717,6 +832,7 @@ impl<M: CoSimulation> Instance<M> {
 
     pub fn get_integer_status(&mut self, kind: i32, _value: &mut fmi2Integer) -> fmi2Status {
         self.api("fmi2GetIntegerStatus", mask::GET_STATUS, |i| {
+            i.require(Interface::CoSimulation, "fmi2GetIntegerStatus")?;
             let k = Self::status_kind(kind)?;
             i.status_not_available("fmi2GetIntegerStatus", k)
         })
@@ -724,7 +840,7 @@ impl<M: CoSimulation> Instance<M> {
 
     /// fmi2Terminated: false, these models never ask to end the simulation.
     pub fn get_boolean_status(&mut self, kind: i32, value: &mut fmi2Boolean) -> fmi2Status {
-        self.api("fmi2GetBooleanStatus", mask::GET_STATUS, |i| match Self::status_kind(kind)? {
+        self.api("fmi2GetBooleanStatus", mask::GET_STATUS, |i| match (i.require(Interface::CoSimulation, "fmi2GetBooleanStatus")?, Self::status_kind(kind)?).1 {
             fmi2StatusKind::fmi2Terminated => {
                 *value = fmi2False;
                 Ok(fmi2Status::fmi2OK)
@@ -735,26 +851,166 @@ impl<M: CoSimulation> Instance<M> {
 
     pub fn get_string_status(&mut self, kind: i32, _value: &mut fmi2String) -> fmi2Status {
         self.api("fmi2GetStringStatus", mask::GET_STATUS, |i| {
+            i.require(Interface::CoSimulation, "fmi2GetStringStatus")?;
             let k = Self::status_kind(kind)?;
             i.status_not_available("fmi2GetStringStatus", k)
         })
     }
 
     pub fn set_real_input_derivatives(&mut self) -> fmi2Status {
-        self.api("fmi2SetRealInputDerivatives", mask::SET_REAL_INPUT_DERIVATIVES, |_| {
+        self.api("fmi2SetRealInputDerivatives", mask::SET_REAL_INPUT_DERIVATIVES, |i| {
+            i.require(Interface::CoSimulation, "fmi2SetRealInputDerivatives")?;
             fail("this FMU cannot interpolate inputs (canInterpolateInputs=\"false\")")
         })
     }
 
     pub fn get_real_output_derivatives(&mut self) -> fmi2Status {
-        self.api("fmi2GetRealOutputDerivatives", mask::GET_REAL_OUTPUT_DERIVATIVES, |_| {
+        self.api("fmi2GetRealOutputDerivatives", mask::GET_REAL_OUTPUT_DERIVATIVES, |i| {
+            i.require(Interface::CoSimulation, "fmi2GetRealOutputDerivatives")?;
             fail("this FMU does not provide output derivatives (maxOutputDerivativeOrder=\"0\")")
         })
     }
 
-    pub fn get_directional_derivative(&mut self) -> fmi2Status {
-        self.api("fmi2GetDirectionalDerivative", mask::GET_DIRECTIONAL_DERIVATIVE, |_| {
-            fail("this FMU does not provide directional derivatives (providesDirectionalDerivative=\"false\")")
+}
+
+// ---- model exchange -----------------------------------------------------------
+
+impl<M: ModelExchange> Instance<M> {
+    /// fmi2ExitInitializationMode of an instance of a model that has both
+    /// interfaces: Co-Simulation to StepComplete, Model Exchange (after
+    /// [`ModelExchange::start_model_exchange`]) to EventMode.
+    pub fn exit_initialization_mode_me(&mut self) -> fmi2Status {
+        self.exit_initialization_with(Some(M::start_model_exchange))
+    }
+
+    fn check_len(what: &str, n: usize, expected: usize, kind: &str) -> Res<()> {
+        if n == expected {
+            Ok(())
+        } else {
+            fail(format!("{what} = {n}, but this FMU has {expected} {kind}"))
+        }
+    }
+
+    pub fn enter_event_mode(&mut self) -> fmi2Status {
+        self.api("fmi2EnterEventMode", mask::ENTER_EVENT_MODE, |i| {
+            i.require(Interface::ModelExchange, "fmi2EnterEventMode")?;
+            i.state = State::EventMode;
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    pub fn new_discrete_states(&mut self, info: &mut fmi2EventInfo) -> fmi2Status {
+        self.api("fmi2NewDiscreteStates", mask::NEW_DISCRETE_STATES, |i| {
+            i.require(Interface::ModelExchange, "fmi2NewDiscreteStates")?;
+            let before = i.cat_on(CAT_I_EVENTS).then(|| i.model.describe_discrete_state());
+            let u: EventUpdate = i.model.new_discrete_states().map_err(model_fail)?;
+            let b = |x: bool| if x { fmi2True } else { fmi2False };
+            *info = fmi2EventInfo {
+                newDiscreteStatesNeeded: b(u.new_discrete_states_needed),
+                terminateSimulation: b(u.terminate_simulation),
+                nominalsOfContinuousStatesChanged: b(u.nominals_of_continuous_states_changed),
+                valuesOfContinuousStatesChanged: b(u.values_of_continuous_states_changed),
+                nextEventTimeDefined: b(u.next_event_time.is_some()),
+                nextEventTime: u.next_event_time.unwrap_or(0.0),
+            };
+            if let Some(before) = before {
+                let after = i.model.describe_discrete_state();
+                let msg = if before == after {
+                    format!("fmi2NewDiscreteStates at t = {}: discrete state unchanged ({after})", i.model.time())
+                } else {
+                    format!("fmi2NewDiscreteStates at t = {}: {before} -> {after}", i.model.time())
+                };
+                i.log_at(CAT_I_EVENTS, fmi2Status::fmi2OK, &msg);
+            }
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    pub fn enter_continuous_time_mode(&mut self) -> fmi2Status {
+        self.api("fmi2EnterContinuousTimeMode", mask::ENTER_CONTINUOUS_TIME_MODE, |i| {
+            i.require(Interface::ModelExchange, "fmi2EnterContinuousTimeMode")?;
+            i.state = State::ContinuousTimeMode;
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    pub fn completed_integrator_step(
+        &mut self,
+        _no_set_fmu_state_prior: bool,
+        enter_event_mode: &mut fmi2Boolean,
+        terminate_simulation: &mut fmi2Boolean,
+    ) -> fmi2Status {
+        self.api("fmi2CompletedIntegratorStep", mask::COMPLETED_INTEGRATOR_STEP, |i| {
+            i.require(Interface::ModelExchange, "fmi2CompletedIntegratorStep")?;
+            let enter = i.model.completed_integrator_step().map_err(model_fail)?;
+            *enter_event_mode = if enter { fmi2True } else { fmi2False };
+            *terminate_simulation = fmi2False;
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    pub fn set_time(&mut self, time: fmi2Real) -> fmi2Status {
+        self.api("fmi2SetTime", mask::SET_TIME, |i| {
+            i.require(Interface::ModelExchange, "fmi2SetTime")?;
+            if !time.is_finite() {
+                return fail(format!("time = {time} is not finite"));
+            }
+            i.model.set_time(time);
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    pub fn set_continuous_states(&mut self, x: &[fmi2Real]) -> fmi2Status {
+        self.api("fmi2SetContinuousStates", mask::SET_CONTINUOUS_STATES, |i| {
+            i.require(Interface::ModelExchange, "fmi2SetContinuousStates")?;
+            Self::check_len("nx", x.len(), M::INFO.number_of_states(), "continuous states")?;
+            if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+                return fail(format!("x[{k}] = {} is not finite", x[k]));
+            }
+            i.model.set_continuous_states(x).map_err(model_fail)?;
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    pub fn get_derivatives(&mut self, dx: &mut [fmi2Real]) -> fmi2Status {
+        self.api("fmi2GetDerivatives", mask::GET_DERIVATIVES, |i| {
+            i.require(Interface::ModelExchange, "fmi2GetDerivatives")?;
+            Self::check_len("nx", dx.len(), M::INFO.number_of_states(), "continuous states")?;
+            i.model.derivatives(dx).map_err(model_fail)?;
+            if let Some(k) = dx.iter().position(|v| !v.is_finite()) {
+                return fail(format!("derivative {k} = {} is not finite", dx[k]));
+            }
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    pub fn get_event_indicators(&mut self, z: &mut [fmi2Real]) -> fmi2Status {
+        self.api("fmi2GetEventIndicators", mask::GET_EVENT_INDICATORS, |i| {
+            i.require(Interface::ModelExchange, "fmi2GetEventIndicators")?;
+            Self::check_len("ni", z.len(), M::INFO.number_of_event_indicators(), "event indicators")?;
+            i.model.event_indicators(z).map_err(model_fail)?;
+            if let Some(k) = z.iter().position(|v| !v.is_finite()) {
+                return fail(format!("event indicator {k} = {} is not finite", z[k]));
+            }
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    pub fn get_continuous_states(&mut self, x: &mut [fmi2Real]) -> fmi2Status {
+        self.api("fmi2GetContinuousStates", mask::GET_CONTINUOUS_STATES, |i| {
+            i.require(Interface::ModelExchange, "fmi2GetContinuousStates")?;
+            Self::check_len("nx", x.len(), M::INFO.number_of_states(), "continuous states")?;
+            i.model.continuous_states(x);
+            Ok(fmi2Status::fmi2OK)
+        })
+    }
+
+    pub fn get_nominals_of_continuous_states(&mut self, x: &mut [fmi2Real]) -> fmi2Status {
+        self.api("fmi2GetNominalsOfContinuousStates", mask::GET_NOMINALS_OF_CONTINUOUS_STATES, |i| {
+            i.require(Interface::ModelExchange, "fmi2GetNominalsOfContinuousStates")?;
+            Self::check_len("nx", x.len(), M::INFO.number_of_states(), "continuous states")?;
+            i.model.nominals(x);
+            Ok(fmi2Status::fmi2OK)
         })
     }
 }

@@ -141,7 +141,8 @@ pub mod types;
 pub mod uri;
 
 pub use fmi2_description;
-pub use model::{CoSimulation, Model, ModelError, ModelResult};
+pub use model::{CoSimulation, EventUpdate, Model, ModelError, ModelExchange, ModelResult};
+pub use state::Interface;
 
 #[cfg(test)]
 mod tests;

@@ -10,11 +10,10 @@
 //!   description (table, GUID, log categories) as associated items, start
 //!   values, initialization, get/set, the FMU state (serde).
 //! - [`CoSimulation`]: one communication step.
-//!
-//! Model Exchange is meant to be a third trait next to [`CoSimulation`]
-//! (continuous states, derivatives, event indicators, event update,
-//! directional derivatives), with the layer's common part (values,
-//! initialization, FMU state) unchanged; see the crate documentation.
+//! - [`ModelExchange`]: continuous states, their derivatives, event
+//!   indicators, the event update (fmi2NewDiscreteStates); the importer
+//!   integrates. The common part (values, initialization, FMU state,
+//!   directional derivatives) is the same [`Model`] for both.
 
 use fmi2_description::{check_set, BaseType, ModelInfo, Value, Variable};
 use serde::{de::DeserializeOwned, Serialize};
@@ -133,6 +132,22 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
         Err(ModelError::Error(format!("String value reference {vr} cannot be set")))
     }
 
+    /// fmi2GetDirectionalDerivative: `out[i] = Σ_j ∂unknowns[i]/∂knowns[j]
+    /// seed[j]` at the current point, for `unknowns` outputs or state
+    /// derivatives and `knowns` inputs or continuous states (the layer has
+    /// checked the value references against the table, the lengths, and that
+    /// the seeds are finite). Only called when the model's `INFO` says
+    /// `provides_directional_derivative`.
+    fn directional_derivative(
+        &mut self,
+        _unknowns: &[u32],
+        _knowns: &[u32],
+        _seed: &[f64],
+        _out: &mut [f64],
+    ) -> ModelResult<()> {
+        Err(ModelError::Error("this FMU does not provide directional derivatives".into()))
+    }
+
     /// Check a model just deserialized from an FMU state: every value
     /// against its declaration, whatever only the model knows. The message
     /// names what is wrong.
@@ -167,4 +182,59 @@ pub trait CoSimulation: Model {
     /// `ModelError::Discard` when the step failed but a smaller one may
     /// succeed (the instance stays usable).
     fn do_step(&mut self, step: f64) -> ModelResult<()>;
+}
+
+/// What fmi2NewDiscreteStates reports (fmi2EventInfo).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EventUpdate {
+    /// Call fmi2NewDiscreteStates again (an event iteration).
+    pub new_discrete_states_needed: bool,
+    pub terminate_simulation: bool,
+    pub nominals_of_continuous_states_changed: bool,
+    /// The event changed the continuous states (the importer must read them).
+    pub values_of_continuous_states_changed: bool,
+    /// The next time event, if any.
+    pub next_event_time: Option<f64>,
+}
+
+/// A Model Exchange model: the importer integrates the continuous states
+/// (`INFO.number_of_states()` of them, in the order of the table's
+/// derivative rows) and handles the events signalled by the
+/// `INFO.number_of_event_indicators()` event indicators. The layer checks
+/// the instance state, array lengths and finiteness before each call.
+///
+/// The right-hand side must be smooth between events: discrete modes are
+/// changed only in [`ModelExchange::new_discrete_states`] (event mode).
+pub trait ModelExchange: Model {
+    /// fmi2ExitInitializationMode of a Model Exchange instance, after
+    /// [`Model::exit_initialization`] succeeded: choose the discrete state at
+    /// the initial point, refuse what Model Exchange cannot do.
+    fn start_model_exchange(&mut self) -> ModelResult<()>;
+    /// fmi2SetTime (finite).
+    fn set_time(&mut self, time: f64);
+    /// fmi2GetContinuousStates.
+    fn continuous_states(&self, x: &mut [f64]);
+    /// fmi2SetContinuousStates (finite values).
+    fn set_continuous_states(&mut self, x: &[f64]) -> ModelResult<()>;
+    /// fmi2GetDerivatives at the current time, states and inputs, with the
+    /// current discrete state.
+    fn derivatives(&mut self, dx: &mut [f64]) -> ModelResult<()>;
+    /// fmi2GetEventIndicators: an event when one changes sign.
+    fn event_indicators(&mut self, z: &mut [f64]) -> ModelResult<()>;
+    /// fmi2GetNominalsOfContinuousStates (default 1).
+    fn nominals(&self, x: &mut [f64]) {
+        x.fill(1.0);
+    }
+    /// fmi2NewDiscreteStates: update the discrete state at the current point.
+    fn new_discrete_states(&mut self) -> ModelResult<EventUpdate>;
+    /// The discrete state in words (logged under `logEvents` by
+    /// fmi2NewDiscreteStates when that category is on).
+    fn describe_discrete_state(&self) -> String {
+        String::new()
+    }
+    /// fmi2CompletedIntegratorStep: `Ok(true)` asks for event mode (step
+    /// events). Default: never.
+    fn completed_integrator_step(&mut self) -> ModelResult<bool> {
+        Ok(false)
+    }
 }

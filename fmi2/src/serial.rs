@@ -22,11 +22,12 @@
 
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
-use crate::state::State;
+use crate::state::{Interface, State};
 
 pub const STATE_MAGIC: &[u8; 8] = b"FMI2STAT";
 pub const MODEL_MAGIC: &[u8; 8] = b"FMI2MODL";
-pub const FORMAT_VERSION: u32 = 2;
+/// 3: the payload records the interface type (Model Exchange added).
+pub const FORMAT_VERSION: u32 = 3;
 pub const HEADER_LEN: usize = 28;
 pub const TRAILER_LEN: usize = 8;
 
@@ -175,19 +176,23 @@ pub fn open_as<T: DeserializeOwned>(magic: &[u8; 8], guid: &str, b: &[u8]) -> Re
 /// instances can be when fmi2GetFMUstate is called. Never Fatal (no call is
 /// allowed in it), StepInProgress or StepCanceled (this FMU has no
 /// asynchronous steps, it never enters them).
-pub const RESTORABLE: [State; 6] = [
+pub const RESTORABLE: [State; 8] = [
     State::Instantiated,
     State::InitializationMode,
     State::StepComplete,
     State::StepFailed,
     State::Terminated,
     State::Error,
+    State::EventMode,
+    State::ContinuousTimeMode,
 ];
 
 /// The payload of fmi2SerializeFMUstate, borrowed for writing.
 #[derive(Serialize)]
 pub struct InstanceStateRef<'a, M> {
     pub state: u16,
+    /// [`Interface::code`].
+    pub interface: u8,
     pub setup: &'a Setup,
     pub model: &'a M,
 }
@@ -196,29 +201,38 @@ pub struct InstanceStateRef<'a, M> {
 #[derive(Deserialize)]
 pub struct InstanceState<M> {
     pub state: u16,
+    pub interface: u8,
     pub setup: Setup,
     pub model: M,
 }
 
 /// Decode an fmi2SerializeFMUstate blob: envelope, payload, the instance
-/// state (one of [`RESTORABLE`], consistent with whether the model is
-/// initialized: `initialized(model)`) and the setup.
+/// state (one of [`RESTORABLE`], of the blob's interface type, consistent
+/// with whether the model is initialized: `initialized(model)`), the
+/// interface type and the setup.
 pub fn decode_instance<M: DeserializeOwned>(
     guid: &str,
     b: &[u8],
     initialized: impl Fn(&M) -> bool,
-) -> Result<(State, Setup, M), String> {
+) -> Result<(State, Interface, Setup, M), String> {
     let s: InstanceState<M> = open_as(STATE_MAGIC, guid, b)?;
+    let interface = Interface::from_code(s.interface)
+        .ok_or_else(|| format!("serialized FMU state has an unknown interface type {}", s.interface))?;
     let state = State::from_code(s.state)
         .filter(|st| RESTORABLE.contains(st))
         .ok_or_else(|| match State::from_code(s.state) {
             Some(st) => format!("serialized FMU state carries the instance state {st}, which cannot be restored"),
             None => format!("serialized FMU state has an unknown instance state {}", s.state),
         })?;
+    if !state.belongs_to(interface) {
+        return Err(format!("serialized FMU state is inconsistent: instance state {state} in a {interface} instance"));
+    }
     let init = initialized(&s.model);
     let consistent = match state {
         State::Instantiated | State::InitializationMode => !init,
-        State::StepComplete | State::StepFailed | State::Terminated => init,
+        State::StepComplete | State::StepFailed | State::Terminated | State::EventMode | State::ContinuousTimeMode => {
+            init
+        }
         _ => true,
     };
     if !consistent {
@@ -228,13 +242,20 @@ pub fn decode_instance<M: DeserializeOwned>(
         ));
     }
     s.setup.check().map_err(|e| format!("serialized FMU state has a bad experiment setup: {e}"))?;
-    Ok((state, s.setup, s.model))
+    Ok((state, interface, s.setup, s.model))
 }
 
 /// Encode an fmi2SerializeFMUstate blob into `out` (cleared first).
-pub fn encode_instance<M: Serialize>(guid: &str, state: State, setup: &Setup, model: &M, out: &mut Vec<u8>) {
+pub fn encode_instance<M: Serialize>(
+    guid: &str,
+    state: State,
+    interface: Interface,
+    setup: &Setup,
+    model: &M,
+    out: &mut Vec<u8>,
+) {
     out.clear();
-    seal(STATE_MAGIC, guid, &InstanceStateRef { state: state.code(), setup, model }, out);
+    seal(STATE_MAGIC, guid, &InstanceStateRef { state: state.code(), interface: interface.code(), setup, model }, out);
 }
 
 #[cfg(test)]
@@ -252,12 +273,15 @@ mod tests {
     fn sample() -> Vec<u8> {
         let setup = Setup { start_time: 0.5, stop_time: Some(10.0), tolerance: None };
         let mut b = Vec::new();
-        encode_instance(GUID, State::StepComplete, &setup, &M { x: 1.25, init: true }, &mut b);
+        encode_instance(GUID, State::StepComplete, Interface::CoSimulation, &setup, &M { x: 1.25, init: true }, &mut b);
         b
     }
 
     fn decode(b: &[u8]) -> Result<(State, Setup, M), String> {
-        decode_instance(GUID, b, |m: &M| m.init)
+        decode_instance(GUID, b, |m: &M| m.init).map(|(s, i, setup, m)| {
+            assert_eq!(s.belongs_to(i), true);
+            (s, setup, m)
+        })
     }
 
     #[test]
@@ -318,11 +342,22 @@ mod tests {
     /// checked.
     #[test]
     fn edited_blobs_with_a_valid_checksum_are_checked() {
-        let reseal = |state: u16, setup: Setup, init: bool| {
+        let reseal_as = |state: u16, interface: u8, setup: Setup, init: bool| {
             let mut b = Vec::new();
-            seal(STATE_MAGIC, GUID, &InstanceStateRef { state, setup: &setup, model: &M { x: 0.0, init } }, &mut b);
+            let p = InstanceStateRef { state, interface, setup: &setup, model: &M { x: 0.0, init } };
+            seal(STATE_MAGIC, GUID, &p, &mut b);
             b
         };
+        let reseal = |state: u16, setup: Setup, init: bool| {
+            let i = if matches!(State::from_code(state), Some(State::EventMode | State::ContinuousTimeMode)) { 0 } else { 1 };
+            reseal_as(state, i, setup, init)
+        };
+        // The interface type must be known and match the instance state.
+        assert!(decode(&reseal_as(State::StepComplete.code(), 7, Setup::default(), true)).unwrap_err().contains("unknown interface"));
+        for (st, i) in [(State::StepComplete, 0), (State::StepFailed, 0), (State::EventMode, 1), (State::ContinuousTimeMode, 1)] {
+            let e = decode(&reseal_as(st.code(), i, Setup::default(), true)).unwrap_err();
+            assert!(e.contains("inconsistent") && e.contains(&st.to_string()), "{e}");
+        }
         let ok = Setup::default();
         for st in [State::Fatal, State::StepInProgress, State::StepCanceled] {
             let e = decode(&reseal(st.code(), ok, true)).unwrap_err();
@@ -346,7 +381,7 @@ mod tests {
         }
         // Trailing bytes inside the payload.
         let mut b = Vec::new();
-        seal(STATE_MAGIC, GUID, &(State::StepComplete.code(), ok, M { x: 0.0, init: true }, 7u8), &mut b);
+        seal(STATE_MAGIC, GUID, &(State::StepComplete.code(), 1u8, ok, M { x: 0.0, init: true }, 7u8), &mut b);
         assert!(decode(&b).unwrap_err().contains("after its payload"));
     }
 }

@@ -39,6 +39,8 @@ const INFO: ModelInfo = ModelInfo {
         ("logAll", ""),
     ],
     default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 1.0, tolerance: None, step_size: 0.1 },
+    model_exchange: None,
+    provides_directional_derivative: false,
 };
 
 /// x' = omega_L; parameter r scales nothing but is kept in the state.

@@ -69,4 +69,7 @@ pub const INFO: ModelInfo = ModelInfo {
     units: UNITS,
     log_categories: LOG_CATEGORIES,
     default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 10.0, tolerance: None, step_size: 0.01 },
+    // Co-Simulation only, no directional derivatives.
+    model_exchange: None,
+    provides_directional_derivative: false,
 };

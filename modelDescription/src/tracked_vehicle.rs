@@ -13,7 +13,7 @@
 //! physics (fmu/src/model/rhs.rs) and, if it needs a check beyond its range,
 //! a line in `TrackedVehicle::validate` (fmu/src/model/mod.rs).
 
-use fmi2_description::{declare_variables, fmi_enum, DefaultExperiment, ModelInfo, Unit};
+use fmi2_description::{declare_variables, fmi_enum, DefaultExperiment, ModelExchangeInfo, ModelInfo, Unit};
 
 fmi_enum! {
     /// Shear factor of eq (4) (`traction_law`).
@@ -39,6 +39,16 @@ fmi_enum! {
 }
 
 fmi_enum! {
+    /// When Model Exchange chooses the stiction modes (`mode_selection`).
+    pub enum ModeSelection {
+        /// Frozen between events, chosen in event mode (the FMI 2.0 way; default).
+        Events = 0,
+        /// Chosen at every evaluation of the right-hand side (no events).
+        Pointwise = 1,
+    }
+}
+
+fmi_enum! {
     /// Integration method (`solver`).
     pub enum SolverKind {
         /// The paper's fixed-step Bogacki–Shampine ode3 with step h.
@@ -57,31 +67,59 @@ declare_variables! {
             "Right sprocket angular speed omega_R, eqs (6), (8)", unit "rad/s", min -20.0, max 20.0;
     }
 
-    /// The pose and body velocities: the continuous state `[X, Y, psi, u, v, r]`.
+    /// The pose and body velocities: the continuous state `[X, Y, psi, u, v, r]`
+    /// (Model Exchange: the continuous states, in this order; their start is
+    /// computed from X0, Y0, psi0, V0 at initialization).
     pose: pub struct Pose(output, continuous, calculated) {
-        x: f64 => "X" @ X = 10, "Global X position of the centre of gravity, eq (14)", unit "m";
-        y: f64 => "Y" @ Y = 11, "Global Y position of the centre of gravity, eq (15)", unit "m";
-        psi: f64 => "psi" @ PSI = 12, "Yaw angle psi, integral of the yaw rate", unit "rad";
-        vx: f64 => "vx" @ VX = 13, "Body-frame longitudinal velocity u, eq (1)", unit "m/s";
-        vy: f64 => "vy" @ VY = 14, "Body-frame lateral velocity v, eq (2)", unit "m/s";
-        yaw_rate: f64 => "yaw_rate" @ YAW_RATE = 15, "Yaw rate r, eq (3)", unit "rad/s";
+        x: f64 => "X" @ X = 10, "Global X position of the centre of gravity, eq (14)", unit "m", depends [X0];
+        y: f64 => "Y" @ Y = 11, "Global Y position of the centre of gravity, eq (15)", unit "m", depends [Y0];
+        psi: f64 => "psi" @ PSI = 12, "Yaw angle psi, integral of the yaw rate", unit "rad", depends [PSI0];
+        vx: f64 => "vx" @ VX = 13, "Body-frame longitudinal velocity u, eq (1)", unit "m/s", depends [V0];
+        vy: f64 => "vy" @ VY = 14, "Body-frame lateral velocity v, eq (2)", unit "m/s", depends [];
+        yaw_rate: f64 => "yaw_rate" @ YAW_RATE = 15, "Yaw rate r, eq (3)", unit "rad/s", depends [];
+    }
+
+    /// The time derivatives of the continuous states (Model Exchange;
+    /// fmi2GetDerivatives returns them in this order). `depends`: the inputs,
+    /// states and parameters of each equation (the union over both lateral
+    /// laws and both traction laws).
+    derivatives: pub struct Derivatives(local, continuous, calculated) {
+        der_x: f64 => "der(X)" @ DER_X = 30, "Time derivative of X, eq (14): u cos(psi) - v sin(psi)", unit "m/s",
+            derivative_of X, depends [PSI, VX, VY];
+        der_y: f64 => "der(Y)" @ DER_Y = 31, "Time derivative of Y, eq (15): u sin(psi) + v cos(psi)", unit "m/s",
+            derivative_of Y, depends [PSI, VX, VY];
+        der_psi: f64 => "der(psi)" @ DER_PSI = 32, "Time derivative of psi: the yaw rate r", unit "rad/s",
+            derivative_of PSI, depends [YAW_RATE];
+        der_vx: f64 => "der(vx)" @ DER_VX = 33, "Time derivative of u, eq (1): F_x/m + v r", unit "m/s2",
+            derivative_of VX, depends [VX, VY, YAW_RATE, OMEGA_L, OMEGA_R, R, A, C, K, MU_X, B, L, M, PHI, G, V_EPS, TRACTION_LAW, COUPLING];
+        der_vy: f64 => "der(vy)" @ DER_VY = 34, "Time derivative of v, eq (2): F_y/m - u r", unit "m/s2",
+            derivative_of VY, depends [VX, VY, YAW_RATE, OMEGA_L, OMEGA_R, R, MU_Y, L, M, G, K_Y, V_EPS, LATERAL_LAW, COUPLING];
+        der_yaw_rate: f64 => "der(yaw_rate)" @ DER_YAW_RATE = 35, "Time derivative of r, eq (3): M_z/I", unit "rad/s2",
+            derivative_of YAW_RATE, depends [VX, VY, YAW_RATE, OMEGA_L, OMEGA_R, R, A, C, K, MU_Y, B, L, I, M, PHI, G, K_Y, V_EPS, R_EPS, TRACTION_LAW, LATERAL_LAW, COUPLING];
     }
 
     /// Everything the model reports besides the state (from the right-hand
     /// side at the current state and inputs).
     signals: pub struct Signals(output, continuous, calculated) {
         ax: f64 => "ax" @ AX = 16,
-            "Body-frame longitudinal acceleration F_x/m, eq (1) (accelerometer reading)", unit "m/s2";
+            "Body-frame longitudinal acceleration F_x/m, eq (1) (accelerometer reading)", unit "m/s2",
+            depends [VX, YAW_RATE, OMEGA_L, OMEGA_R, R, A, C, K, MU_X, B, L, M, PHI, G, V_EPS, TRACTION_LAW];
         ay: f64 => "ay" @ AY = 17,
-            "Body-frame lateral acceleration F_y/m, eq (2) (accelerometer reading)", unit "m/s2";
+            "Body-frame lateral acceleration F_y/m, eq (2) (accelerometer reading)", unit "m/s2",
+            depends [VX, VY, YAW_RATE, OMEGA_L, OMEGA_R, R, MU_Y, L, M, G, K_Y, V_EPS, LATERAL_LAW, COUPLING];
         slip_l: f64 => "slip_L" @ SLIP_L = 18,
-            "Left track slip i_L, eq (6) (sign fixed, driving positive)", unit "1";
+            "Left track slip i_L, eq (6) (sign fixed, driving positive)", unit "1",
+            depends [VX, YAW_RATE, OMEGA_L, R, B, V_EPS];
         slip_r: f64 => "slip_R" @ SLIP_R = 19,
-            "Right track slip i_R, eq (6) (sign fixed, driving positive)", unit "1";
-        f_tl: f64 => "F_TL" @ F_TL = 20, "Left tractive force F_T,L, eq (4)", unit "N";
-        f_tr: f64 => "F_TR" @ F_TR = 21, "Right tractive force F_T,R, eq (4)", unit "N";
+            "Right track slip i_R, eq (6) (sign fixed, driving positive)", unit "1",
+            depends [VX, YAW_RATE, OMEGA_R, R, B, V_EPS];
+        f_tl: f64 => "F_TL" @ F_TL = 20, "Left tractive force F_T,L, eq (4)", unit "N",
+            depends [VX, YAW_RATE, OMEGA_L, R, A, C, K, B, L, M, PHI, G, V_EPS, TRACTION_LAW];
+        f_tr: f64 => "F_TR" @ F_TR = 21, "Right tractive force F_T,R, eq (4)", unit "N",
+            depends [VX, YAW_RATE, OMEGA_R, R, A, C, K, B, L, M, PHI, G, V_EPS, TRACTION_LAW];
         d_s: f64 => "d_s" @ D_S = 22,
-            "Offset of the instantaneous centre of rotation d_s, eqs (11)-(13)", unit "m";
+            "Offset of the instantaneous centre of rotation d_s, eqs (11)-(13)", unit "m",
+            depends [VX, VY, YAW_RATE, OMEGA_L, OMEGA_R, R, MU_Y, L, M, G, K_Y, V_EPS, LATERAL_LAW, COUPLING];
     }
 
     /// Physical parameters, Table 1 of the paper.
@@ -144,6 +182,8 @@ declare_variables! {
             "0: the paper's fixed-step Bogacki-Shampine ode3 with step h; 1: the default adaptive solver (converged solution)";
         lateral_law: LateralLaw = LateralLaw::Coulomb => "lateral_law" @ LATERAL_LAW = 202,
             "Lateral resistance: 0 the paper's Coulomb law with stiction, eqs (10)-(13), (16) (default); 1 shear stress developing with the lateral shear displacement along each track, eqs (18)-(23) (not the paper's)";
+        mode_selection: ModeSelection = ModeSelection::Events => "mode_selection" @ MODE_SELECTION = 203,
+            "Model Exchange only: 0 the stiction modes are frozen between events and chosen in event mode (fmi2NewDiscreteStates; for integrators, default); 1 chosen at every evaluation (a piecewise-smooth right-hand side without events, for tools that evaluate it pointwise without event mode, e.g. CasADi's DaeBuilder)";
         coupling: bool = true => "coupling" @ COUPLING = 300,
             "Eqs (1)-(2) are body-frame accelerations (u' = ax + v r, v' = ay - u r); false drops the coupling terms";
     }
@@ -161,6 +201,7 @@ pub const UNITS: &[Unit] = &[
     Unit { name: "kg.m2", kg: 1, m: 2, s: 0, rad: 0 },
     Unit { name: "m/s", kg: 0, m: 1, s: -1, rad: 0 },
     Unit { name: "m/s2", kg: 0, m: 1, s: -2, rad: 0 },
+    Unit { name: "rad/s2", kg: 0, m: 0, s: -2, rad: 1 },
     Unit { name: "rad/s", kg: 0, m: 0, s: -1, rad: 1 },
     Unit { name: "N", kg: 1, m: 1, s: -2, rad: 0 },
     Unit { name: "Pa", kg: 1, m: -1, s: -2, rad: 0 },
@@ -199,4 +240,8 @@ pub const INFO: ModelInfo = ModelInfo {
         tolerance: var::RTOL.real_start(),
         step_size: 0.01,
     },
+    // Six event indicators: two per stiction element (u, v, r), see the
+    // model's `hybrid` module.
+    model_exchange: Some(ModelExchangeInfo { number_of_event_indicators: 6 }),
+    provides_directional_derivative: true,
 };

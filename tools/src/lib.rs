@@ -396,10 +396,33 @@ pub const FMI2_CS_FUNCTIONS: [&str; 34] = [
     "fmi2GetStringStatus",
 ];
 
-/// Checks a library's exported (defined, dynamic) symbols: every FMI 2.0
-/// Co-Simulation function, and nothing that is not `fmi2*`.
+/// The functions FMI 2.0 Model Exchange adds to the common ones.
+pub const FMI2_ME_FUNCTIONS: [&str; 10] = [
+    "fmi2EnterEventMode",
+    "fmi2NewDiscreteStates",
+    "fmi2EnterContinuousTimeMode",
+    "fmi2CompletedIntegratorStep",
+    "fmi2SetTime",
+    "fmi2SetContinuousStates",
+    "fmi2GetDerivatives",
+    "fmi2GetEventIndicators",
+    "fmi2GetContinuousStates",
+    "fmi2GetNominalsOfContinuousStates",
+];
+
+/// Checks a Co-Simulation-only library's exported symbols
+/// ([`check_exports_of`] without Model Exchange).
 pub fn check_exports(exported: &[String]) -> Result<(), String> {
-    let missing: Vec<&str> = FMI2_CS_FUNCTIONS
+    check_exports_of(exported, false)
+}
+
+/// Checks a library's exported (defined, dynamic) symbols: exactly the FMI
+/// 2.0 Co-Simulation functions and, with `model_exchange`, the Model
+/// Exchange ones; nothing else.
+pub fn check_exports_of(exported: &[String], model_exchange: bool) -> Result<(), String> {
+    let me: &[&str] = if model_exchange { &FMI2_ME_FUNCTIONS } else { &[] };
+    let expected: Vec<&str> = FMI2_CS_FUNCTIONS.iter().chain(me).copied().collect();
+    let missing: Vec<&str> = expected
         .iter()
         .copied()
         .filter(|f| !exported.iter().any(|e| e == f))
@@ -409,12 +432,23 @@ pub fn check_exports(exported: &[String]) -> Result<(), String> {
         .map(String::as_str)
         .filter(|e| !e.starts_with("fmi2"))
         .collect();
+    let undeclared: Vec<&str> = exported
+        .iter()
+        .map(String::as_str)
+        .filter(|e| e.starts_with("fmi2") && !expected.contains(e))
+        .collect();
     let mut problems = Vec::new();
     if !missing.is_empty() {
         problems.push(format!("missing FMI functions: {}", missing.join(", ")));
     }
     if !extra.is_empty() {
         problems.push(format!("exports non-FMI symbols: {}", extra.join(", ")));
+    }
+    if !undeclared.is_empty() {
+        problems.push(format!(
+            "exports FMI functions of an interface the modelDescription does not declare: {}",
+            undeclared.join(", ")
+        ));
     }
     if problems.is_empty() {
         Ok(())
@@ -514,7 +548,7 @@ pub fn build_release_of(model: &FmuModel) -> Result<BinarySpec, Error> {
         match elf_exports(&path) {
             None => eprintln!("package-fmu: warning: nm not found, exported symbols not checked"),
             Some(Err(e)) => return Err(Error::Build(e)),
-            Some(Ok(symbols)) => check_exports(&symbols)
+            Some(Ok(symbols)) => check_exports_of(&symbols, model.info.model_exchange.is_some())
                 .map_err(|e| Error::Build(format!("{}: {e}", path.display())))?,
         }
     }
@@ -547,6 +581,17 @@ mod tests {
             e.contains("rust_eh_personality") && !e.contains("missing"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn model_exchange_functions_are_checked_against_the_interfaces() {
+        let mut v = all();
+        v.extend(FMI2_ME_FUNCTIONS.iter().map(|s| s.to_string()));
+        assert_eq!(check_exports_of(&v, true), Ok(()));
+        let e = check_exports(&v).unwrap_err();
+        assert!(e.contains("does not declare") && e.contains("fmi2GetDerivatives"), "{e}");
+        let e = check_exports_of(&all(), true).unwrap_err();
+        assert!(e.contains("missing") && e.contains("fmi2NewDiscreteStates"), "{e}");
     }
 
     #[test]

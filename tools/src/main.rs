@@ -5,13 +5,13 @@ use fmu_tools::{build_release_of, package_model, BinarySpec, FmuModel, MODELS};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Build an FMU of this project (FMI 2.0 Co-Simulation) and zip it.
+/// Build an FMU of this project (FMI 2.0: Co-Simulation, and Model Exchange where the model declares it) and zip it.
 ///
 /// Builds `cargo build --release --locked -p <crate>` for this host (unless
 /// --no-build), then writes modelDescription.xml, the binaries and
 /// documentation/index.html into the .fmu. Every binary must carry the GUID
 /// of the generated modelDescription.xml; on linux64 the built library must
-/// export exactly the FMI 2.0 Co-Simulation functions (checked with nm).
+/// export exactly the FMI 2.0 functions of its interfaces (checked with nm).
 #[derive(Parser, Debug)]
 #[command(name = "package-fmu", version)]
 struct Args {

@@ -35,8 +35,63 @@ use super::{Signals, State};
 pub const N_EVENT_INDICATORS: usize = 6;
 
 /// The discrete modes: the stiction case of `[u, v, r]` with its sign.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Modes(pub [Regime; 3]);
+
+impl Modes {
+    /// Is every regime one the stiction rule can choose (sign ±1 when
+    /// sliding or breaking away, 0 otherwise; Smooth exactly where the
+    /// lateral law has no stiction)?
+    pub fn check(&self, lateral: super::LateralLaw) -> Result<(), String> {
+        for (k, z) in self.0.iter().enumerate() {
+            let ok = match z.mode {
+                Mode::Sliding | Mode::BreakAway => z.sign == 1 || z.sign == -1,
+                Mode::Sticking | Mode::Smooth => z.sign == 0,
+            };
+            let smooth_expected = k > 0 && lateral == super::LateralLaw::ShearDisplacement;
+            if !ok || (z.mode == Mode::Smooth) != smooth_expected {
+                return Err(format!("discrete mode {k} = {z:?} is not a mode of this model"));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Display for Modes {
+    /// `u Sliding(+), v Sticking, r BreakAway(-)`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (k, (name, z)) in ["u", "v", "r"].iter().zip(&self.0).enumerate() {
+            let sign = match z.sign {
+                1 => "(+)",
+                -1 => "(-)",
+                _ => "",
+            };
+            write!(f, "{}{name} {:?}{sign}", if k > 0 { ", " } else { "" }, z.mode)?;
+        }
+        Ok(())
+    }
+}
+
+/// `ẋ`, the signals and the event indicators in one pass: with the modes
+/// frozen (`Some`), or chosen at the point (`None`; the indicators are then
+/// those of the chosen modes, all ≥ 0). Returns the modes used.
+pub fn eval_all(
+    c: &Consts,
+    x: &State,
+    omega: [f64; 2],
+    m: Option<&Modes>,
+) -> (State, Signals, [f64; N_EVENT_INDICATORS], Modes) {
+    let (f, g) = eval_g(c, x, omega, m.map(|m| &m.0));
+    let eps = [c.v_eps, c.v_eps, c.r_eps];
+    let mut z = [0.0; N_EVENT_INDICATORS];
+    for k in 0..3 {
+        let (f_app, cap) = g.stiction_forces[k];
+        let p = stiction_indicators(f_app, cap, x[3 + k], eps[k], g.regimes[k]);
+        z[2 * k] = p[0];
+        z[2 * k + 1] = p[1];
+    }
+    (f, signals_from_array(&g.sig), z, Modes(g.regimes))
+}
 
 /// The modes the stiction rule chooses at `(x, omega)`.
 pub fn modes_at(c: &Consts, x: &State, omega: [f64; 2]) -> Modes {

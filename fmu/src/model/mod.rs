@@ -6,8 +6,27 @@
 //! - [`rhs`]: the right-hand side, eqs 1–16 as docs/model.md reads them;
 //! - [`solver`]: the paper's fixed-step ode3 and the default adaptive
 //!   L-stable Rosenbrock 2(3) (see its module doc for the choice and accuracy);
-//! - here: [`TrackedVehicle`], its [`Model`]/[`CoSimulation`] impls,
-//!   validation, the caches of the fast path, the FMU-state form.
+//! - [`deriv`], [`hybrid`]: exact derivatives; the discrete modes and event
+//!   indicators of Model Exchange;
+//! - here: [`TrackedVehicle`], its [`Model`]/[`CoSimulation`]/
+//!   [`ModelExchange`] impls, validation, the caches of the fast path, the
+//!   FMU-state form.
+//!
+//! # Model Exchange
+//!
+//! The continuous states are `[X, Y, psi, vx, vy, yaw_rate]`, their
+//! derivatives the variables `der(X)` … `der(yaw_rate)`. The discrete state
+//! is [`hybrid::Modes`] (the stiction cases of u, v, r): chosen at
+//! fmi2ExitInitializationMode and by fmi2NewDiscreteStates, frozen in
+//! between, so that the right-hand side, the outputs and their directional
+//! derivatives are smooth between events; the six event indicators
+//! ([`hybrid::event_indicators`]) change sign where the frozen modes stop
+//! being the ones the stiction rule would choose. No time events.
+//! `mode_selection = 1` chooses the modes at every evaluation instead (for
+//! tools that evaluate the right-hand side pointwise and never enter event
+//! mode, e.g. CasADi). Traction law 1 (as printed) is refused in Model
+//! Exchange: it jumps at zero slip, a sliding mode no finite set of events
+//! resolves.
 //!
 //! # Fast path
 //!
@@ -27,11 +46,14 @@ pub mod params;
 pub mod rhs;
 pub mod solver;
 
-pub use params::{Inputs, LateralLaw, Options, Params, Pose, Signals, SolverKind, TractionLaw};
+pub use params::{
+    Derivatives, Inputs, LateralLaw, ModeSelection, Options, Params, Pose, Signals, SolverKind, TractionLaw,
+};
 pub use solver::{SolverMemory, Stats};
 
 use fmi2::model::unknown_value_reference;
-use fmi2::{CoSimulation, Model, ModelError, ModelResult};
+use fmi2::{CoSimulation, EventUpdate, Model, ModelError, ModelExchange, ModelResult};
+use hybrid::{Modes, N_EVENT_INDICATORS};
 use model_description::{self as md, BaseType, ModelInfo, Value, Variable, Vars, VarsMut};
 use serde::{Deserialize, Serialize};
 
@@ -57,13 +79,18 @@ struct Derived {
     consts: rhs::Consts,
 }
 
-/// Output signals at (inputs, state, constants) (cache).
+/// Output signals and state derivatives at (inputs, state, constants, and
+/// in Model Exchange the frozen modes) (cache).
 #[derive(Debug, Clone, Copy)]
 struct SignalCache {
     generation: u64,
     inputs: Inputs,
     state: State,
+    modes: Option<Modes>,
     signals: Signals,
+    xdot: State,
+    /// Event indicators (Model Exchange; NaN in Co-Simulation).
+    z: [f64; N_EVENT_INDICATORS],
 }
 
 /// One FMU instance's model.
@@ -85,6 +112,9 @@ pub struct TrackedVehicle {
     pub initialized: bool,
     /// Memory of the default solver (last step size).
     pub solver_memory: SolverMemory,
+    /// Model Exchange: the discrete state (the stiction modes, frozen
+    /// between events); `None` in Co-Simulation and before initialization.
+    pub modes: Option<Modes>,
     /// Counters of the last do_step (diagnostics; not part of the FMU state).
     pub last_stats: Stats,
     derived: Option<Derived>,
@@ -102,6 +132,7 @@ impl PartialEq for TrackedVehicle {
             && self.time == o.time
             && self.initialized == o.initialized
             && self.solver_memory == o.solver_memory
+            && self.modes == o.modes
             && self.last_stats == o.last_stats
     }
 }
@@ -117,6 +148,7 @@ struct Saved {
     time: f64,
     initialized: bool,
     h_last: f64,
+    modes: Option<Modes>,
 }
 
 impl From<TrackedVehicle> for Saved {
@@ -129,6 +161,7 @@ impl From<TrackedVehicle> for Saved {
             time: m.time,
             initialized: m.initialized,
             h_last: m.solver_memory.h_last,
+            modes: m.modes,
         }
     }
 }
@@ -143,6 +176,7 @@ impl From<Saved> for TrackedVehicle {
         m.time = s.time;
         m.initialized = s.initialized;
         m.solver_memory = SolverMemory { h_last: s.h_last };
+        m.modes = s.modes;
         m
     }
 }
@@ -167,6 +201,12 @@ impl TrackedVehicle {
         }
         if self.initialized {
             Self::validate(&self.params, &self.options).map_err(|e| e.message().to_string())?;
+        }
+        if let Some(m) = &self.modes {
+            if !self.initialized {
+                return Err("discrete modes in a model that is not initialized".into());
+            }
+            m.check(self.options.lateral_law)?;
         }
         Ok(())
     }
@@ -228,6 +268,7 @@ impl TrackedVehicle {
             time: 0.0,
             initialized: false,
             solver_memory: SolverMemory::default(),
+            modes: None,
             last_stats: Stats::default(),
             derived: None,
             signal_cache: None,
@@ -352,10 +393,20 @@ impl TrackedVehicle {
     /// Set a declared variable by value reference without the
     /// declaration's checks (validation happens at the next step or read).
     pub fn set_unchecked(&mut self, base: BaseType, vr: u32, x: Value) -> Result<bool, String> {
-        let (mut pose, mut signals, mut inputs) = (Pose::default(), Signals::default(), self.inputs());
+        if base == BaseType::Real {
+            // The continuous states (fmi2SetReal in Model Exchange).
+            if let Some(k) = STATE_VRS.iter().position(|&s| s == vr) {
+                let Value::Real(v) = x else { return Ok(false) };
+                self.state[k] = v;
+                return Ok(true);
+            }
+        }
+        let (mut pose, mut signals, mut derivatives, mut inputs) =
+            (Pose::default(), Signals::default(), Derivatives::default(), self.inputs());
         let found = VarsMut {
             inputs: &mut inputs,
             pose: &mut pose,
+            derivatives: &mut derivatives,
             signals: &mut signals,
             params: &mut self.params,
             options: &mut self.options,
@@ -381,7 +432,18 @@ impl TrackedVehicle {
         Ok(())
     }
 
-    /// Make sure the signal cache holds the signals at the current inputs and
+    /// The modes the right-hand side is evaluated with: `None` = chosen at
+    /// the point (Co-Simulation; Model Exchange with `mode_selection = 1`,
+    /// and before initialization), `Some` = the frozen ones.
+    fn frozen_modes(&self) -> Option<Modes> {
+        match self.options.mode_selection {
+            ModeSelection::Events => self.modes,
+            ModeSelection::Pointwise => None,
+        }
+    }
+
+    /// Make sure the signal cache holds the signals, state derivatives (and
+    /// in Model Exchange the event indicators) at the current inputs and
     /// state (NaN, with the reason, when the parameters are not valid).
     fn refresh_signals(&mut self) -> ModelResult<()> {
         if let Err(e) = self.ensure_derived() {
@@ -390,23 +452,74 @@ impl TrackedVehicle {
         }
         let d = self.derived.as_ref().expect("ensured");
         let state = self.current_state();
+        let modes = self.frozen_modes();
         if let Some(sc) = &self.signal_cache {
-            if sc.generation == d.generation && sc.inputs.bits_eq(&self.inputs()) && same_bits(&sc.state, &state) {
+            if sc.generation == d.generation
+                && sc.inputs.bits_eq(&self.inputs())
+                && same_bits(&sc.state, &state)
+                && sc.modes == modes
+            {
                 return Ok(());
             }
         }
-        let (_, v) = rhs::eval(&d.consts, &state, self.omega);
-        self.signal_cache = Some(SignalCache { generation: d.generation, inputs: self.inputs(), state, signals: v.signals });
+        let (xdot, signals, z) = if self.modes.is_some() {
+            // Model Exchange: one generic pass gives the indicators too.
+            let (xdot, signals, z, _) = hybrid::eval_all(&d.consts, &state, self.omega, modes.as_ref());
+            (xdot, signals, z)
+        } else {
+            let (xdot, v) = rhs::eval(&d.consts, &state, self.omega);
+            (xdot, v.signals, [f64::NAN; N_EVENT_INDICATORS])
+        };
+        self.signal_cache = Some(SignalCache { generation: d.generation, inputs: self.inputs(), state, modes, signals, xdot, z });
         Ok(())
     }
 
     fn get_other(&self, base: BaseType, vr: u32) -> ModelResult<Value> {
-        let (pose, signals) = (Pose::default(), Signals::default());
+        let (pose, signals, derivatives) = (Pose::default(), Signals::default(), Derivatives::default());
         let inputs = self.inputs();
-        let v = Vars { inputs: &inputs, pose: &pose, signals: &signals, params: &self.params, options: &self.options };
+        let v = Vars {
+            inputs: &inputs,
+            pose: &pose,
+            derivatives: &derivatives,
+            signals: &signals,
+            params: &self.params,
+            options: &self.options,
+        };
         v.get(base, vr).ok_or_else(|| unknown_value_reference(base, vr))
     }
+
+    /// Validated constants, finite inputs (Model Exchange entry points).
+    fn consts_checked(&mut self) -> ModelResult<rhs::Consts> {
+        finite("input omega_L", self.omega[0])?;
+        finite("input omega_R", self.omega[1])?;
+        self.ensure_derived()?;
+        Ok(self.derived.as_ref().expect("ensured").consts)
+    }
 }
+
+/// Value references of the continuous states, in state order.
+pub const STATE_VRS: [u32; 6] = [md::vr::X, md::vr::Y, md::vr::PSI, md::vr::VX, md::vr::VY, md::vr::YAW_RATE];
+/// Value references of the state derivatives, in state order.
+pub const DERIVATIVE_VRS: [u32; 6] =
+    [md::vr::DER_X, md::vr::DER_Y, md::vr::DER_PSI, md::vr::DER_VX, md::vr::DER_VY, md::vr::DER_YAW_RATE];
+/// Value references of the inputs.
+pub const INPUT_VRS: [u32; 2] = [md::vr::OMEGA_L, md::vr::OMEGA_R];
+/// Value references of the outputs, in the order of [`deriv::OUTPUT_NAMES`].
+pub const OUTPUT_VRS: [u32; deriv::N_OUTPUTS] = [
+    md::vr::X,
+    md::vr::Y,
+    md::vr::PSI,
+    md::vr::VX,
+    md::vr::VY,
+    md::vr::YAW_RATE,
+    md::vr::AX,
+    md::vr::AY,
+    md::vr::SLIP_L,
+    md::vr::SLIP_R,
+    md::vr::F_TL,
+    md::vr::F_TR,
+    md::vr::D_S,
+];
 
 impl Model for TrackedVehicle {
     const INFO: &'static ModelInfo = &md::tracked_vehicle::INFO;
@@ -451,9 +564,25 @@ impl Model for TrackedVehicle {
     fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> ModelResult<()> {
         let signals_ok = self.refresh_signals();
         let signals = self.signal_cache.map_or(NAN_SIGNALS, |c| c.signals);
+        let xdot = self.signal_cache.map_or([f64::NAN; 6], |c| c.xdot);
+        let derivatives = Derivatives {
+            der_x: xdot[0],
+            der_y: xdot[1],
+            der_psi: xdot[2],
+            der_vx: xdot[3],
+            der_vy: xdot[4],
+            der_yaw_rate: xdot[5],
+        };
         let pose = pose_of(&self.current_state());
         let inputs = self.inputs();
-        let v = Vars { inputs: &inputs, pose: &pose, signals: &signals, params: &self.params, options: &self.options };
+        let v = Vars {
+            inputs: &inputs,
+            pose: &pose,
+            derivatives: &derivatives,
+            signals: &signals,
+            params: &self.params,
+            options: &self.options,
+        };
         for (o, &r) in out.iter_mut().zip(vrs) {
             *o = v.get_real(r).ok_or_else(|| unknown_value_reference(BaseType::Real, r))?;
         }
@@ -462,6 +591,36 @@ impl Model for TrackedVehicle {
                 let name = md::lookup(BaseType::Real, vrs[k]).map_or("?", |v| v.name);
                 return Err(ModelError::Error(format!("output {name} cannot be computed: {}", e.message())));
             }
+        }
+        Ok(())
+    }
+
+    /// Exact (forward-mode dual numbers, [`deriv::directional`]): one pass
+    /// for the seed over all knowns; with the frozen modes in Model
+    /// Exchange, with the modes chosen at the point in Co-Simulation (the
+    /// derivative of exactly what fmi2GetReal/fmi2GetDerivatives return).
+    fn directional_derivative(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], out: &mut [f64]) -> ModelResult<()> {
+        let c = self.consts_checked()?;
+        let (mut dx, mut du) = ([0.0; 6], [0.0; 2]);
+        for (&vr, &s) in knowns.iter().zip(seed) {
+            if let Some(k) = STATE_VRS.iter().position(|&x| x == vr) {
+                dx[k] += s;
+            } else if let Some(k) = INPUT_VRS.iter().position(|&x| x == vr) {
+                du[k] += s;
+            } else {
+                return Err(ModelError::Error(format!("value reference {vr} is not a state or an input")));
+            }
+        }
+        let frozen = self.frozen_modes();
+        let r = deriv::directional(&c, &self.current_state(), self.omega, &dx, du, frozen.as_ref().map(|m| &m.0));
+        for (o, &vr) in out.iter_mut().zip(unknowns) {
+            *o = if let Some(k) = DERIVATIVE_VRS.iter().position(|&x| x == vr) {
+                r.dxdot[k]
+            } else if let Some(k) = OUTPUT_VRS.iter().position(|&x| x == vr) {
+                r.dy[k]
+            } else {
+                return Err(ModelError::Error(format!("value reference {vr} is not an output or a derivative")));
+            };
         }
         Ok(())
     }
@@ -526,5 +685,75 @@ impl CoSimulation for TrackedVehicle {
         self.last_stats = stats;
         self.time += step;
         Ok(())
+    }
+}
+
+impl ModelExchange for TrackedVehicle {
+    /// Refuses traction law 1 (as printed); chooses the modes at the initial
+    /// point.
+    fn start_model_exchange(&mut self) -> ModelResult<()> {
+        if self.options.traction_law == TractionLaw::AsPrinted {
+            return Err(ModelError::Error(
+                "traction_law = 1 (as printed) is not supported in Model Exchange: its tractive force jumps at \
+                 zero slip, a sliding mode no finite set of events resolves; use traction_law = 0 \
+                 (Janosi-Hanamoto) or the Co-Simulation interface"
+                    .into(),
+            ));
+        }
+        let c = self.consts_checked()?;
+        self.modes = Some(hybrid::modes_at(&c, &self.state, self.omega));
+        Ok(())
+    }
+
+    fn set_time(&mut self, time: f64) {
+        self.time = time;
+    }
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.current_state());
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) -> ModelResult<()> {
+        self.state.copy_from_slice(x);
+        Ok(())
+    }
+
+    fn derivatives(&mut self, dx: &mut [f64]) -> ModelResult<()> {
+        self.consts_checked()?;
+        self.refresh_signals()?;
+        dx.copy_from_slice(&self.signal_cache.expect("refreshed").xdot);
+        Ok(())
+    }
+
+    /// Before initialization (no modes yet) and with `mode_selection = 1`:
+    /// the indicators of the modes chosen at the point (all >= 0).
+    fn event_indicators(&mut self, z: &mut [f64]) -> ModelResult<()> {
+        let c = self.consts_checked()?;
+        if self.modes.is_none() {
+            let (_, _, zz, _) = hybrid::eval_all(&c, &self.current_state(), self.omega, None);
+            z.copy_from_slice(&zz);
+            return Ok(());
+        }
+        self.refresh_signals()?;
+        z.copy_from_slice(&self.signal_cache.expect("refreshed").z);
+        Ok(())
+    }
+
+    /// Nominal magnitudes of `[X, Y, psi, vx, vy, yaw_rate]` (m, m, rad,
+    /// m/s, m/s, rad/s) for the importer's error control.
+    fn nominals(&self, x: &mut [f64]) {
+        x.copy_from_slice(&[1.0, 1.0, 1.0, 0.1, 0.01, 0.1]);
+    }
+
+    /// Choose the modes at the current point (one pass suffices: the
+    /// choice does not depend on the modes before, so no event iteration).
+    fn new_discrete_states(&mut self) -> ModelResult<EventUpdate> {
+        let c = self.consts_checked()?;
+        self.modes = Some(hybrid::modes_at(&c, &self.state, self.omega));
+        Ok(EventUpdate::default())
+    }
+
+    fn describe_discrete_state(&self) -> String {
+        self.modes.map_or_else(|| "no modes".into(), |m| m.to_string())
     }
 }

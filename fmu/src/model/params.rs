@@ -3,4 +3,6 @@
 //! `model_description` (modelDescription/src/tracked_vehicle.rs), generated
 //! from that declaration and re-exported here.
 
-pub use model_description::{Inputs, LateralLaw, Options, Params, Pose, Signals, SolverKind, TractionLaw};
+pub use model_description::{
+    Derivatives, Inputs, LateralLaw, ModeSelection, Options, Params, Pose, Signals, SolverKind, TractionLaw,
+};

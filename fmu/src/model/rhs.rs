@@ -208,7 +208,7 @@ pub fn slip(r: f64, omega: f64, v_track: f64, v_eps: f64) -> f64 {
 }
 
 /// Which case of the stiction rule (eq 16, MODEL.md step 6) applies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Mode {
     /// `|w| ≥ eps`: `G = F − f sign(w)`.
     Sliding,
@@ -222,7 +222,7 @@ pub enum Mode {
 
 /// A stiction case with the sign it uses (`sign(w)` when sliding, `sign(F)`
 /// at break-away, 0 otherwise): the discrete mode of one switching element.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Regime {
     pub mode: Mode,
     pub sign: i8,
