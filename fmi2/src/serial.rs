@@ -322,8 +322,8 @@ mod tests {
         b[0] = b'X';
         assert!(decode(&b).unwrap_err().contains("magic"));
         let mut b = sample();
-        b[8] = 3;
-        assert!(decode(&b).unwrap_err().contains("format version 3"));
+        b[8] = 9;
+        assert!(decode(&b).unwrap_err().contains("format version 9"));
         let mut b = sample();
         b[12] ^= 1;
         assert!(decode(&b).unwrap_err().contains("GUID"));

@@ -415,7 +415,8 @@ fn cancel_step_and_derivatives_are_refused() {
     assert_eq!(i.get_real_output_derivatives(), fmi2Error);
     assert!(last_error(&i).contains("maxOutputDerivativeOrder"));
     let mut i = initialized();
-    assert_eq!(i.get_directional_derivative(), fmi2Error);
+    let mut out = [0.0];
+    assert_eq!(i.get_directional_derivative(&[vr::X], &[vr::OMEGA_L], &[1.0], &mut out), fmi2Error);
     assert!(last_error(&i).contains("directional derivatives"));
 }
 
@@ -578,6 +579,7 @@ mod exports {
                 std::ptr::null(),
                 0,
                 0,
+                false,
             );
             assert!(c.is_null());
             let cb = fmi2CallbackFunctions {
@@ -587,7 +589,7 @@ mod exports {
                 stepFinished: None,
                 componentEnvironment: null_mut(),
             };
-            let c = instantiate::<Mock>(c"x".as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
+            let c = instantiate::<Mock>(c"x".as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0, false);
             assert!(c.is_null());
         }
     }
@@ -621,7 +623,7 @@ mod live_instances {
 
     unsafe fn new_instance(cb: &fmi2CallbackFunctions) -> fmi2Component {
         let guid = CString::new(<Mock as Model>::GUID).unwrap();
-        let c = instantiate::<Mock>(c"live".as_ptr(), 1, guid.as_ptr(), c"file:///tmp".as_ptr(), cb, 0, 0);
+        let c = instantiate::<Mock>(c"live".as_ptr(), 1, guid.as_ptr(), c"file:///tmp".as_ptr(), cb, 0, 0, false);
         assert!(!c.is_null());
         c
     }

@@ -121,8 +121,37 @@ extern "C" {
     pub fn fmi2GetBooleanStatus(c: fmi2Component, kind: c_int, v: *mut fmi2Boolean) -> fmi2Status;
     pub fn fmi2GetStringStatus(c: fmi2Component, kind: c_int, v: *mut fmi2String) -> fmi2Status;
 
+    // Model Exchange.
+    pub fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status;
+    pub fn fmi2NewDiscreteStates(c: fmi2Component, info: *mut EventInfo) -> fmi2Status;
+    pub fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status;
+    pub fn fmi2CompletedIntegratorStep(
+        c: fmi2Component,
+        no_set_prior: fmi2Boolean,
+        enter_event_mode: *mut fmi2Boolean,
+        terminate: *mut fmi2Boolean,
+    ) -> fmi2Status;
+    pub fn fmi2SetTime(c: fmi2Component, t: fmi2Real) -> fmi2Status;
+    pub fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, nx: usize) -> fmi2Status;
+    pub fn fmi2GetDerivatives(c: fmi2Component, dx: *mut fmi2Real, nx: usize) -> fmi2Status;
+    pub fn fmi2GetEventIndicators(c: fmi2Component, z: *mut fmi2Real, ni: usize) -> fmi2Status;
+    pub fn fmi2GetContinuousStates(c: fmi2Component, x: *mut fmi2Real, nx: usize) -> fmi2Status;
+    pub fn fmi2GetNominalsOfContinuousStates(c: fmi2Component, x: *mut fmi2Real, nx: usize) -> fmi2Status;
+
     fn calloc(n: usize, size: usize) -> *mut c_void;
     fn free(p: *mut c_void);
+}
+
+/// fmi2EventInfo.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EventInfo {
+    pub new_discrete_states_needed: fmi2Boolean,
+    pub terminate_simulation: fmi2Boolean,
+    pub nominals_changed: fmi2Boolean,
+    pub values_changed: fmi2Boolean,
+    pub next_event_time_defined: fmi2Boolean,
+    pub next_event_time: fmi2Real,
 }
 
 /// One logged message.
@@ -212,7 +241,17 @@ pub struct Instance {
 unsafe impl Send for Instance {}
 
 impl Instance {
+    /// A Co-Simulation instance.
     pub fn new(name: &str, logging_on: bool) -> Instance {
+        Self::of_type(name, logging_on, CO_SIMULATION)
+    }
+
+    /// A Model Exchange instance.
+    pub fn new_me(name: &str, logging_on: bool) -> Instance {
+        Self::of_type(name, logging_on, MODEL_EXCHANGE)
+    }
+
+    pub fn of_type(name: &str, logging_on: bool, fmu_type: c_int) -> Instance {
         let env = Box::new(Env::default());
         let callbacks = Box::new(callbacks(&env));
         let name = CString::new(name).unwrap();
@@ -220,7 +259,7 @@ impl Instance {
         let c = unsafe {
             fmi2Instantiate(
                 name.as_ptr(),
-                CO_SIMULATION,
+                fmu_type,
                 guid.as_ptr(),
                 c"file:///tmp".as_ptr(),
                 &*callbacks,

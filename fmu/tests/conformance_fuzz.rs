@@ -1216,7 +1216,8 @@ fn instantiate_with_nasty_arguments() {
         let cb_p: *const Callbacks = if cb == 1 { std::ptr::null() } else { &*cbs };
         let c = unsafe { fmi2Instantiate(name_p, kind, guid_p, res_p, cb_p, flag, flag) };
         CALLS.fetch_add(1, Ordering::Relaxed);
-        let must_fail = kind != CO_SIMULATION || guid_k != 0 || cb == 1 || name == 1;
+        // Both interface types are implemented: any other fmuType fails.
+        let must_fail = !(kind == CO_SIMULATION || kind == MODEL_EXCHANGE) || guid_k != 0 || cb == 1 || name == 1;
         if must_fail {
             prop_assert!(c.is_null(), "fmi2Instantiate(name {name}, type {kind}, guid {guid_k}, cb {cb}) must return NULL");
             return Ok(());
@@ -1229,6 +1230,14 @@ fn instantiate_with_nasty_arguments() {
             return Ok(());
         }
         let mut inst = Instance { c, env, callbacks: cbs, name: CString::new("nasty").unwrap() };
+        if kind == MODEL_EXCHANGE {
+            // A Model Exchange instance: it initializes and integrates (its
+            // run is the Model Exchange fuzzer's business).
+            inst.setup_and_init(0.0);
+            let mut dx = [0.0; 6];
+            prop_assert_eq!(unsafe { fmi2GetDerivatives(inst.c, dx.as_mut_ptr(), 6) }, OK);
+            return Ok(());
+        }
         let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| clean_run(&mut inst)));
         prop_assert!(run.is_ok(), "instance from fmi2Instantiate(name {name}, res {res}, cb {cb}, flag {flag}) cannot run");
         prop_assert!(run.unwrap() == *reference(), "instance from nasty-but-valid arguments gives a different run");

@@ -23,7 +23,7 @@ use ffi::*;
 use model_description::{vr, Causality, Kind, VARIABLES};
 use std::ffi::c_char;
 use tracked_vehicle::fmi2::serial;
-use tracked_vehicle::fmi2::state::State;
+use tracked_vehicle::fmi2::state::{Interface, State};
 use tracked_vehicle::model::TrackedVehicle;
 
 fn errors(inst: &Instance) -> Vec<String> {
@@ -247,7 +247,7 @@ fn serialized_states_cannot_carry_a_forbidden_instance_state() {
     assert_eq!(decoded.state, State::StepComplete.code());
     for forbidden in [State::Fatal, State::StepInProgress, State::StepCanceled] {
         let mut edited = Vec::new();
-        serial::encode_instance(tracked_vehicle::GUID, forbidden, &decoded.setup, &decoded.model, &mut edited);
+        serial::encode_instance(tracked_vehicle::GUID, forbidden, Interface::CoSimulation, &decoded.setup, &decoded.model, &mut edited);
         let mut out: fmi2FMUstate = std::ptr::null_mut();
         let s = unsafe { fmi2DeSerializeFMUstate(inst.c, edited.as_ptr() as *const c_char, edited.len(), &mut out) };
         assert_eq!(s, ERROR, "{forbidden}");
@@ -258,9 +258,24 @@ fn serialized_states_cannot_carry_a_forbidden_instance_state() {
         assert_eq!(unsafe { fmi2Reset(inst.c) }, OK);
         assert_eq!(clean_run(&mut inst), clean_run(&mut Instance::new("fresh", false)));
     }
+    // A Model Exchange state in a Co-Simulation blob, and a Model Exchange
+    // blob given to a Co-Simulation instance: refused.
+    for (st, interface, what) in [
+        (State::EventMode, Interface::CoSimulation, "inconsistent"),
+        (State::EventMode, Interface::ModelExchange, "of a Model Exchange instance"),
+    ] {
+        let mut edited = Vec::new();
+        serial::encode_instance(tracked_vehicle::GUID, st, interface, &decoded.setup, &decoded.model, &mut edited);
+        let mut out: fmi2FMUstate = std::ptr::null_mut();
+        let s = unsafe { fmi2DeSerializeFMUstate(inst.c, edited.as_ptr() as *const c_char, edited.len(), &mut out) };
+        assert_eq!(s, ERROR);
+        let e = errors(&inst);
+        assert!(e.iter().any(|m| m.contains(what)), "{e:?}");
+        assert_eq!(unsafe { fmi2Reset(inst.c) }, OK);
+    }
     // An initialized model in a state that says "not initialized yet": refused too.
     let mut edited = Vec::new();
-    serial::encode_instance(tracked_vehicle::GUID, State::Instantiated, &decoded.setup, &decoded.model, &mut edited);
+    serial::encode_instance(tracked_vehicle::GUID, State::Instantiated, Interface::CoSimulation, &decoded.setup, &decoded.model, &mut edited);
     let mut out: fmi2FMUstate = std::ptr::null_mut();
     let s = unsafe { fmi2DeSerializeFMUstate(inst.c, edited.as_ptr() as *const c_char, edited.len(), &mut out) };
     assert_eq!(s, ERROR);
@@ -270,7 +285,7 @@ fn serialized_states_cannot_carry_a_forbidden_instance_state() {
     let mut model = decoded.model.clone();
     model.params.k = 1e-9;
     let mut edited = Vec::new();
-    serial::encode_instance(tracked_vehicle::GUID, State::StepComplete, &decoded.setup, &model, &mut edited);
+    serial::encode_instance(tracked_vehicle::GUID, State::StepComplete, Interface::CoSimulation, &decoded.setup, &model, &mut edited);
     let s = unsafe { fmi2DeSerializeFMUstate(inst.c, edited.as_ptr() as *const c_char, edited.len(), &mut out) };
     assert_eq!(s, ERROR);
     assert!(errors(&inst).iter().any(|m| m.contains("k = 1e-9 is outside its declared range")));

@@ -213,9 +213,32 @@ fn rule_checker_catches_violations() {
         *unit = Some("furlong");
     }
     assert_eq!(check_rules(&md).len(), 2);
+    // (h: a parameter no `depends` refers to.)
+    let h = base.variables.iter().position(|v| v.name == "h").unwrap();
     let mut md = base.clone();
-    md.variables[par].value_reference = md.variables[out].value_reference;
-    assert_eq!(check_rules(&md).len(), 1);
+    md.variables[h].value_reference = md.variables[out].value_reference;
+    assert_eq!(check_rules(&md).len(), 1, "{:?}", check_rules(&md));
+
+    // Model structure: a derivative of a non-state, two derivatives of one
+    // state, a dependency on nothing or on an output, derivatives without ME.
+    let der = base.variables.iter().position(|v| v.derivative_of.is_some()).unwrap();
+    let mut md = base.clone();
+    md.variables[der].derivative_of = Some(md.variables[par].value_reference);
+    assert!(check_rules(&md).iter().any(|e| e.contains("must be a continuous output or local")), "{:?}", check_rules(&md));
+    let mut md = base.clone();
+    md.variables[der + 1].derivative_of = md.variables[der].derivative_of;
+    assert!(check_rules(&md).iter().any(|e| e.contains("more than one derivative")));
+    let mut md = base.clone();
+    md.variables[der].depends = Some(&[9999]);
+    assert!(check_rules(&md).iter().any(|e| e.contains("9999, which no variable has")));
+    let ax = base.variables.iter().position(|v| v.name == "ax").unwrap();
+    let mut md = base.clone();
+    md.variables[der].depends = Some(&[16]);
+    assert_eq!(md.variables[ax].value_reference, 16);
+    assert!(check_rules(&md).iter().any(|e| e.contains("not an input, a parameter or a state")));
+    let mut md = base.clone();
+    md.model_exchange = None;
+    assert!(check_rules(&md).iter().any(|e| e.contains("no Model Exchange interface")));
     let mut md = base.clone();
     md.variables[par].name = md.variables[out].name;
     assert_eq!(check_rules(&md).len(), 1);
@@ -230,7 +253,7 @@ fn xml_is_well_formed_with_fmi_header() {
     assert_eq!(root.attr("modelName"), Some(table::MODEL_NAME));
     assert_eq!(root.attr("guid"), Some(guid().as_str()));
     assert_eq!(root.attr("variableNamingConvention"), Some("flat"));
-    assert_eq!(root.attr("numberOfEventIndicators"), Some("0"));
+    assert_eq!(root.attr("numberOfEventIndicators"), Some("6"));
     assert!(
         root.attr("generationDateAndTime").is_none(),
         "a date would make the GUID irreproducible"
@@ -243,6 +266,7 @@ fn xml_is_well_formed_with_fmi_header() {
     assert_eq!(
         names,
         [
+            "ModelExchange",
             "CoSimulation",
             "UnitDefinitions",
             "LogCategories",
@@ -260,6 +284,12 @@ fn xml_is_well_formed_with_fmi_header() {
         Some("true")
     );
     assert_eq!(cs.attr("needsExecutionTool"), Some("false"));
+    assert_eq!(cs.attr("providesDirectionalDerivative"), Some("true"));
+    let me = root.child("ModelExchange");
+    assert_eq!(me.attr("modelIdentifier"), Some(table::MODEL_IDENTIFIER));
+    for key in ["canGetAndSetFMUstate", "canSerializeFMUstate", "providesDirectionalDerivative", "completedIntegratorStepNotNeeded"] {
+        assert_eq!(me.attr(key), Some("true"), "{key}");
+    }
 
     let de = root.child("DefaultExperiment");
     assert_eq!(opt_f64(de, "startTime"), Some(0.0));
@@ -394,15 +424,38 @@ fn model_structure_points_at_outputs() {
         .children_named("ScalarVariable")
         .collect();
     let ms = root.child("ModelStructure");
+    let md = from_table();
+    // Every Unknown has `dependencies`: ascending indices of knowns
+    // (inputs, continuous states, and in InitialUnknowns parameters and
+    // inputs only), as generated from the table.
     let index_list = |name: &str| -> Vec<usize> {
         ms.child(name)
             .children_named("Unknown")
             .map(|u| {
-                assert!(
-                    u.attr("dependencies").is_none(),
-                    "no dependency claims are made"
-                );
-                u.attr("index").unwrap().parse::<usize>().unwrap()
+                let i = u.attr("index").unwrap().parse::<usize>().unwrap();
+                let deps: Vec<usize> = u
+                    .attr("dependencies")
+                    .expect("dependencies declared")
+                    .split_whitespace()
+                    .map(|d| d.parse().unwrap())
+                    .collect();
+                assert!(deps.windows(2).all(|w| w[0] < w[1]), "{name} {i}: {deps:?} not ascending");
+                for &d in &deps {
+                    let k = &svs[d - 1];
+                    let known = if name == "InitialUnknowns" {
+                        matches!(k.attr("causality"), Some("input" | "parameter"))
+                    } else {
+                        k.attr("causality") == Some("input") || md.is_state(VARIABLES[d - 1].value_reference)
+                    };
+                    assert!(known, "{name} {i}: dependency {d} ({:?}) is not a known", k.attr("name"));
+                }
+                let expected = if name == "InitialUnknowns" {
+                    md.init_dependencies(&VARIABLES[i - 1])
+                } else {
+                    md.ct_dependencies(&VARIABLES[i - 1])
+                };
+                assert_eq!(Some(deps), expected, "{name} {i}");
+                i
             })
             .collect()
     };
@@ -425,10 +478,25 @@ fn model_structure_points_at_outputs() {
     for &i in &outputs {
         assert_eq!(svs[i - 1].attr("causality"), Some("output"));
     }
-    // InitialUnknowns: the outputs with initial calculated/approx (all here).
-    let initial_unknowns = index_list("InitialUnknowns");
-    let expected: Vec<usize> = outputs
+    // Derivatives: the variables with a `derivative` attribute, in order.
+    let derivatives = index_list("Derivatives");
+    let expected: Vec<usize> = svs
         .iter()
+        .enumerate()
+        .filter(|(_, e)| e.children.first().is_some_and(|t| t.attr("derivative").is_some()))
+        .map(|(i, _)| i + 1)
+        .collect();
+    assert_eq!(derivatives, expected);
+    assert_eq!(derivatives.len(), 6);
+    for &d in &derivatives {
+        let state: usize = svs[d - 1].children[0].attr("derivative").unwrap().parse().unwrap();
+        assert_eq!(svs[d - 1].attr("name").unwrap(), format!("der({})", svs[state - 1].attr("name").unwrap()));
+    }
+    // InitialUnknowns: the outputs and the derivatives (all calculated here).
+    let initial_unknowns = index_list("InitialUnknowns");
+    let mut expected: Vec<usize> = outputs
+        .iter()
+        .chain(&derivatives)
         .copied()
         .filter(|&i| {
             matches!(
@@ -437,10 +505,9 @@ fn model_structure_points_at_outputs() {
             )
         })
         .collect();
+    expected.sort_unstable();
     assert_eq!(initial_unknowns, expected);
     assert!(!initial_unknowns.is_empty());
-    // No Derivatives in a Co-Simulation FMU without state exposure.
-    assert!(ms.children_named("Derivatives").next().is_none());
 }
 
 #[test]
