@@ -12,7 +12,7 @@ FEEDTHROUGH := dist/Feedthrough.fmu
 OUT     := out
 RUST_SOURCES := Cargo.toml Cargo.lock $(shell find fmu fmi2 fmi2-description feedthrough modelDescription tools -name '*.rs' -o -name Cargo.toml -o -name '*.html')
 
-.PHONY: all fmu venv manoeuvres report borealtc experiments test sysdeps test-rust test-python sanitize conformance-long bench clean
+.PHONY: all fmu venv manoeuvres report borealtc experiments test sysdeps test-rust test-python sanitize conformance-long bench clean fmi-sim
 .PHONY: fmu-win64 win64-toolchain win64-sysdeps test-win64 FORCE
 
 all: fmu venv manoeuvres report borealtc
@@ -146,8 +146,17 @@ test-win64: win64-sysdeps
 	  $(PYTHON3) tests/wine/run_wine_test.py --fmu $(FMU) --work target/win64/wine-test; \
 	else echo "test-win64: SKIPPED ($(if $(filter no,$(WIN64)),WIN64=no,no Windows toolchain: see win64 above))"; fi
 
-test-python: $(FMU) $(FEEDTHROUGH) venv
-	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q -rs tests harness/tests
+# fmi-sim (a pure-Rust FMI importer; tests/test_model_exchange.py runs the
+# FMU's Model Exchange interface with it): built once into target/fmi-sim
+# (about 6-9 min on 2 cores, then cached; needs libclang, see sysdeps).
+FMI_SIM := target/fmi-sim/bin/fmi-sim
+FMI_SIM_VERSION := 0.7.0
+fmi-sim: $(FMI_SIM)
+$(FMI_SIM):
+	$(CARGO) install --locked fmi-sim --version $(FMI_SIM_VERSION) --root target/fmi-sim
+
+test-python: $(FMU) $(FEEDTHROUGH) venv $(FMI_SIM)
+	TV_FMU=$(abspath $(FMU)) TV_FMI_SIM=$(abspath $(FMI_SIM)) $(PY) -m pytest -q -rs tests harness/tests
 
 bench: $(FMU) $(FEEDTHROUGH) venv
 	$(CARGO) bench --locked -p tracked_vehicle
