@@ -31,6 +31,10 @@
 //! of a fresh instance.
 //!
 //! Case count: `TV_FUZZ_CASES` (default 1000, ~15 s in debug; the long target uses more).
+//!
+//! The Model Exchange state machine has its own model (at the end of this
+//! file, `random_model_exchange_call_sequences_follow_the_standard`, 300
+//! cases by default, ~2 s); `tests/sanitize/valgrind.sh` runs it too.
 
 #[path = "conformance_ffi.rs"]
 mod ffi;
@@ -1414,4 +1418,424 @@ fn instantiate_step_free_cycles() {
         }
     }
     println!("instantiate_step_free_cycles: {n} cycles");
+}
+
+// ---- Model Exchange ---------------------------------------------------------------
+//
+// The same kind of model for the Model Exchange state machine (FMI 2.0.x
+// section 3.2.3, the masks of Reference-FMUs' fmi2Functions.c): Instantiated,
+// InitializationMode, EventMode, ContinuousTimeMode, Terminated, Error. Every
+// call is predicted Ok / Err ("Illegal call sequence" logged for a wrong
+// state) / Any; the Co-Simulation functions are illegal in the ME states and
+// refused in the common ones. A normal integration (explicit Euler, events at
+// indicator sign changes) is interleaved with nasty calls; every case ends
+// with fmi2Reset and a clean Model Exchange run that must be bitwise the one
+// of a fresh instance.
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum MeSt {
+    Instantiated,
+    InitMode,
+    EventMode,
+    CtMode,
+    Terminated,
+    Error,
+}
+
+#[derive(Debug, Clone)]
+enum MeOp {
+    /// The next call of a normal simulation.
+    Progress,
+    EnterInit,
+    ExitInit,
+    EnterEventMode,
+    NewDiscreteStates { null: bool },
+    EnterCtMode,
+    CompletedStep { null: bool },
+    SetTime(f64),
+    SetStates { vals: Vec<f64>, n: usize, null: bool },
+    GetVec { which: u8, n: usize, null: bool },
+    SetInput { vr: u32, val: f64 },
+    SetParam,
+    DoStep,
+    CsStatus,
+    Terminate,
+    Reset,
+    Directional { seed: f64 },
+    SaveRestore,
+}
+
+fn me_op() -> impl Strategy<Value = MeOp> {
+    let n = prop_oneof![6 => Just(6usize), 1 => 0usize..12];
+    prop_oneof![
+        60 => Just(MeOp::Progress),
+        2 => Just(MeOp::EnterInit),
+        2 => Just(MeOp::ExitInit),
+        3 => Just(MeOp::EnterEventMode),
+        3 => prop::bool::weighted(0.1).prop_map(|null| MeOp::NewDiscreteStates { null }),
+        3 => Just(MeOp::EnterCtMode),
+        2 => prop::bool::weighted(0.1).prop_map(|null| MeOp::CompletedStep { null }),
+        2 => nasty_f64().prop_map(MeOp::SetTime),
+        4 => (prop::collection::vec(nasty_f64(), 6), n.clone(), prop::bool::weighted(0.1))
+            .prop_map(|(vals, n, null)| MeOp::SetStates { vals, n, null }),
+        6 => (0u8..4, n, prop::bool::weighted(0.1)).prop_map(|(which, n, null)| MeOp::GetVec { which, n, null }),
+        3 => (prop_oneof![Just(vr::OMEGA_L), Just(vr::OMEGA_R), Just(vr::X), Just(vr::AX), Just(vr::DER_X)], nasty_f64())
+            .prop_map(|(vr, val)| MeOp::SetInput { vr, val }),
+        1 => Just(MeOp::SetParam),
+        1 => Just(MeOp::DoStep),
+        1 => Just(MeOp::CsStatus),
+        1 => Just(MeOp::Terminate),
+        2 => Just(MeOp::Reset),
+        2 => nasty_f64().prop_map(|seed| MeOp::Directional { seed }),
+        2 => Just(MeOp::SaveRestore),
+    ]
+}
+
+struct MeRunner {
+    inst: Instance,
+    st: MeSt,
+    t: f64,
+    setup: bool,
+    /// States or inputs far outside the envelope were accepted: the
+    /// right-hand side may overflow (then refused as non-finite): Any.
+    wild: bool,
+    trace: Vec<String>,
+}
+
+impl MeRunner {
+    fn expect(&self, allowed: &[MeSt]) -> (Expect, bool) {
+        if self.st == MeSt::Error {
+            (Expect::Any, false)
+        } else if allowed.contains(&self.st) {
+            (Expect::Ok, false)
+        } else {
+            (Expect::Err, true)
+        }
+    }
+
+    /// `e`, or Any for an evaluation at a wild point.
+    fn eval_expect(&self, e: Expect) -> Expect {
+        if e == Expect::Ok && self.wild {
+            Expect::Any
+        } else {
+            e
+        }
+    }
+
+    fn outcome(&mut self, s: fmi2Status, e: Expect, illegal: bool, what: &str) -> Result<bool, TestCaseError> {
+        CALLS.fetch_add(1, Ordering::Relaxed);
+        BY_EXPECT[e as usize].fetch_add(1, Ordering::Relaxed);
+        if illegal {
+            ILLEGAL.fetch_add(1, Ordering::Relaxed);
+        }
+        self.trace.push(format!("{what} -> {s} (expected {e:?}, state {:?})", self.st));
+        let log = self.inst.env.take();
+        check_status(s, e, what, &self.trace).map_err(|err| TestCaseError::fail(format!("{err}\nlog: {log:?}")))?;
+        if s == ERROR {
+            let errs: Vec<_> = log.iter().filter(|m| m.status == ERROR).collect();
+            prop_assert!(!errs.is_empty(), "{what}: fmi2Error without an error message\n  {}", self.trace.join("\n  "));
+            if illegal {
+                prop_assert!(
+                    errs.iter().any(|m| m.text.contains("Illegal call sequence")),
+                    "{what} in {:?}: no \"Illegal call sequence\": {errs:?}",
+                    self.st
+                );
+            }
+            self.st = MeSt::Error;
+        }
+        Ok(s == OK || s == WARNING)
+    }
+
+    fn run(&mut self, op: &MeOp) -> Result<(), TestCaseError> {
+        use MeSt::*;
+        const GETTERS: [MeSt; 5] = [InitMode, EventMode, CtMode, Terminated, Error];
+        let c = self.inst.c;
+        unsafe {
+            match op {
+                MeOp::Progress => {
+                    let next = match self.st {
+                        Instantiated if !self.setup => {
+                            let s = fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0);
+                            self.setup = self.outcome(s, Expect::Ok, false, "fmi2SetupExperiment")?;
+                            return Ok(());
+                        }
+                        Instantiated => MeOp::EnterInit,
+                        InitMode => MeOp::ExitInit,
+                        EventMode => MeOp::NewDiscreteStates { null: false },
+                        CtMode => {
+                            // One Euler step of 1 ms.
+                            let (mut x, mut dx) = ([0.0; 6], [0.0; 6]);
+                            let s1 = fmi2GetContinuousStates(c, x.as_mut_ptr(), 6);
+                            let s2 = fmi2GetDerivatives(c, dx.as_mut_ptr(), 6);
+                            if !self.outcome(s1.max(s2), self.eval_expect(Expect::Ok), false, "get x, dx")? {
+                                return Ok(());
+                            }
+                            for i in 0..6 {
+                                x[i] += 1e-3 * dx[i];
+                            }
+                            self.t += 1e-3;
+                            let s1 = fmi2SetTime(c, self.t);
+                            let s2 = fmi2SetContinuousStates(c, x.as_ptr(), 6);
+                            let ok = self.outcome(s1.max(s2), if x.iter().all(|v| v.is_finite()) { Expect::Ok } else { Expect::Err }, false, "Euler step")?;
+                            if ok {
+                                STEPS_DONE.fetch_add(1, Ordering::Relaxed);
+                            }
+                            return Ok(());
+                        }
+                        _ => MeOp::Reset,
+                    };
+                    return self.run(&next);
+                }
+                MeOp::EnterInit => {
+                    let (mut e, il) = self.expect(&[Instantiated]);
+                    if e == Expect::Ok && !self.setup {
+                        e = Expect::Any;
+                    }
+                    if self.outcome(fmi2EnterInitializationMode(c), e, il, "fmi2EnterInitializationMode")? && self.st == Instantiated {
+                        self.st = InitMode;
+                    }
+                }
+                MeOp::ExitInit => {
+                    let (e, il) = self.expect(&[InitMode]);
+                    if self.outcome(fmi2ExitInitializationMode(c), e, il, "fmi2ExitInitializationMode")? && self.st == InitMode {
+                        self.st = EventMode;
+                    }
+                }
+                MeOp::EnterEventMode => {
+                    let (e, il) = self.expect(&[EventMode, CtMode]);
+                    if self.outcome(fmi2EnterEventMode(c), e, il, "fmi2EnterEventMode")? && self.st != Error {
+                        self.st = EventMode;
+                    }
+                }
+                MeOp::NewDiscreteStates { null } => {
+                    let (mut e, il) = self.expect(&[EventMode]);
+                    e = self.eval_expect(e);
+                    let mut info = EventInfo::default();
+                    let p = if *null { std::ptr::null_mut() } else { &mut info as *mut EventInfo };
+                    if e == Expect::Ok && *null {
+                        e = Expect::Err;
+                    }
+                    if self.outcome(fmi2NewDiscreteStates(c, p), e, il, &format!("fmi2NewDiscreteStates(null={null})"))? {
+                        prop_assert_eq!(info, EventInfo::default());
+                    }
+                }
+                MeOp::EnterCtMode => {
+                    let (e, il) = self.expect(&[EventMode]);
+                    if self.outcome(fmi2EnterContinuousTimeMode(c), e, il, "fmi2EnterContinuousTimeMode")? && self.st == EventMode {
+                        self.st = CtMode;
+                    }
+                }
+                MeOp::CompletedStep { null } => {
+                    let (mut e, il) = self.expect(&[CtMode]);
+                    if e == Expect::Ok && *null {
+                        e = Expect::Err;
+                    }
+                    let (mut a, mut b) = (7, 7);
+                    let pa = if *null { std::ptr::null_mut() } else { &mut a as *mut i32 };
+                    if self.outcome(fmi2CompletedIntegratorStep(c, 1, pa, &mut b), e, il, "fmi2CompletedIntegratorStep")? {
+                        prop_assert_eq!((a, b), (0, 0));
+                    }
+                }
+                MeOp::SetTime(t) => {
+                    let (mut e, il) = self.expect(&[EventMode, CtMode]);
+                    if e == Expect::Ok && !t.is_finite() {
+                        e = Expect::Err;
+                    }
+                    if self.outcome(fmi2SetTime(c, *t), e, il, &format!("fmi2SetTime({t})"))? {
+                        self.t = *t;
+                    }
+                }
+                MeOp::SetStates { vals, n, null } => {
+                    let (mut e, il) = self.expect(&[CtMode]);
+                    if e == Expect::Ok && (*n != 6 || (*null && *n > 0) || !vals.iter().all(|v| v.is_finite())) {
+                        e = Expect::Err;
+                    }
+                    let mut v = vals.clone();
+                    v.resize((*n).max(6), 0.0);
+                    let p = if *null { std::ptr::null() } else { v.as_ptr() };
+                    if self.outcome(fmi2SetContinuousStates(c, p, *n), e, il, &format!("fmi2SetContinuousStates({vals:?}, n={n}, null={null})"))? {
+                        self.wild |= vals.iter().any(|v| v.abs() > 1e3);
+                    }
+                }
+                MeOp::GetVec { which, n, null } => {
+                    let (f, name, allowed, len): (unsafe extern "C" fn(fmi2Component, *mut f64, usize) -> fmi2Status, _, &[MeSt], usize) =
+                        match which {
+                            0 => (fmi2GetDerivatives, "fmi2GetDerivatives", &[EventMode, CtMode, Terminated, Error], 6),
+                            1 => (fmi2GetEventIndicators, "fmi2GetEventIndicators", &GETTERS, 6),
+                            2 => (fmi2GetContinuousStates, "fmi2GetContinuousStates", &GETTERS, 6),
+                            _ => (fmi2GetNominalsOfContinuousStates, "fmi2GetNominalsOfContinuousStates", &[Instantiated, EventMode, CtMode, Terminated, Error], 6),
+                        };
+                    let (mut e, il) = self.expect(allowed);
+                    if e == Expect::Ok && (*n != len || (*null && *n > 0)) {
+                        e = Expect::Err;
+                    }
+                    if *which < 2 {
+                        e = self.eval_expect(e);
+                    }
+                    // Before initialization the states follow the parameters
+                    // and can be computed; with invalid values they may not.
+                    let mut v = vec![0.0; (*n).max(1)];
+                    let p = if *null { std::ptr::null_mut() } else { v.as_mut_ptr() };
+                    if self.outcome(f(c, p, *n), e, il, &format!("{name}(n={n}, null={null})"))? && !*null {
+                        prop_assert!(v[..*n].iter().all(|x| x.is_finite()), "{name}: non-finite {v:?}");
+                    }
+                }
+                MeOp::SetInput { vr: r, val } => {
+                    let is_input = *r == vr::OMEGA_L || *r == vr::OMEGA_R;
+                    let is_state = *r == vr::X;
+                    let allowed: &[MeSt] = if is_input {
+                        &[Instantiated, InitMode, EventMode, CtMode]
+                    } else if is_state {
+                        &[EventMode, CtMode]
+                    } else {
+                        &[]
+                    };
+                    let (mut e, mut il) = self.expect(&[Instantiated, InitMode, EventMode, CtMode]);
+                    if e == Expect::Ok && (!allowed.contains(&self.st) || !val.is_finite()) {
+                        e = Expect::Err;
+                        il = false;
+                    }
+                    if self.outcome(fmi2SetReal(c, r, 1, val), e, il, &format!("fmi2SetReal({r}, {val})"))? {
+                        self.wild |= val.abs() > 1e3;
+                    }
+                }
+                MeOp::SetParam => {
+                    // A fixed parameter: only before initialization.
+                    let m = 1.9;
+                    let (mut e, il) = self.expect(&[Instantiated, InitMode, EventMode, CtMode]);
+                    if e == Expect::Ok && !matches!(self.st, Instantiated | InitMode) {
+                        e = Expect::Err;
+                    }
+                    self.outcome(fmi2SetReal(c, &vr::M, 1, &m), e, il, "fmi2SetReal(m)")?;
+                }
+                MeOp::DoStep => {
+                    // Never legal in a Model Exchange instance.
+                    let illegal = self.st != Error;
+                    let e = if illegal { Expect::Err } else { Expect::Any };
+                    self.outcome(fmi2DoStep(c, self.t, 0.01, 0), e, illegal, "fmi2DoStep")?;
+                }
+                MeOp::CsStatus => {
+                    let mut v = 0.0;
+                    let e = if self.st == Error { Expect::Any } else { Expect::Err };
+                    let il = self.st != Terminated && self.st != Error;
+                    self.outcome(fmi2GetRealStatus(c, LAST_SUCCESSFUL_TIME, &mut v), e, il, "fmi2GetRealStatus")?;
+                }
+                MeOp::Terminate => {
+                    let (e, il) = self.expect(&[EventMode, CtMode]);
+                    if self.outcome(fmi2Terminate(c), e, il, "fmi2Terminate")? && matches!(self.st, EventMode | CtMode) {
+                        self.st = Terminated;
+                    }
+                }
+                MeOp::Reset => {
+                    if self.outcome(fmi2Reset(c), Expect::Ok, false, "fmi2Reset")? {
+                        self.st = Instantiated;
+                        self.t = 0.0;
+                        self.setup = false;
+                        self.wild = false;
+                    }
+                }
+                MeOp::Directional { seed } => {
+                    let (mut e, il) = self.expect(&[InitMode, EventMode, CtMode, Terminated, Error]);
+                    if e == Expect::Ok && !seed.is_finite() {
+                        e = Expect::Err;
+                    }
+                    if e == Expect::Ok && seed.abs() > 1e300 {
+                        e = Expect::Any; // the product may overflow: refused as non-finite
+                    }
+                    e = self.eval_expect(e);
+                    let (u, k) = ([vr::DER_VX, vr::AX], [vr::VX, vr::OMEGA_L]);
+                    let (sd, mut out) = ([*seed, 1.0], [0.0; 2]);
+                    let s = fmi2GetDirectionalDerivative(c, u.as_ptr(), 2, k.as_ptr(), 2, sd.as_ptr(), out.as_mut_ptr());
+                    if self.outcome(s, e, il, &format!("fmi2GetDirectionalDerivative(seed {seed})"))? {
+                        prop_assert!(out.iter().all(|x| x.is_finite()));
+                    }
+                }
+                MeOp::SaveRestore => {
+                    let (e, il) = self.expect(&[Instantiated, InitMode, EventMode, CtMode, Terminated, Error]);
+                    let mut s: fmi2FMUstate = std::ptr::null_mut();
+                    if self.outcome(fmi2GetFMUstate(c, &mut s), e, il, "fmi2GetFMUstate")? {
+                        let before = self.read_all();
+                        let ok = self.outcome(fmi2SetFMUstate(c, s), Expect::Ok, false, "fmi2SetFMUstate")?;
+                        prop_assert!(ok);
+                        prop_assert_eq!(before, self.read_all(), "a restored state reads the same");
+                        self.outcome(fmi2FreeFMUstate(c, &mut s), Expect::Ok, false, "fmi2FreeFMUstate")?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Continuous states and derivatives where the state allows them (bits).
+    fn read_all(&self) -> Vec<u64> {
+        if !matches!(self.st, MeSt::EventMode | MeSt::CtMode | MeSt::Terminated) {
+            return vec![]; // (the getters would be illegal calls)
+        }
+        let (mut x, mut dx) = ([0.0; 6], [0.0; 6]);
+        unsafe {
+            let s1 = fmi2GetContinuousStates(self.inst.c, x.as_mut_ptr(), 6);
+            let s2 = fmi2GetDerivatives(self.inst.c, dx.as_mut_ptr(), 6);
+            self.inst.env.take();
+            [s1, s2].iter().map(|&s| s as u64).chain(x.iter().chain(&dx).map(|v| v.to_bits())).collect()
+        }
+    }
+}
+
+/// A clean Model Exchange run: 4/2 manoeuvre for 0.3 s, Euler 1 ms, events
+/// at indicator sign changes; the states after every step as bits.
+fn me_clean_run(inst: &mut Instance) -> Vec<u64> {
+    inst.setup_and_init(0.0);
+    let mut bits = Vec::new();
+    unsafe {
+        assert_eq!(inst.set_real(vr::OMEGA_L, 4.0), OK);
+        assert_eq!(inst.set_real(vr::OMEGA_R, 2.0), OK);
+        let mut info = EventInfo::default();
+        assert_eq!(fmi2NewDiscreteStates(inst.c, &mut info), OK);
+        assert_eq!(fmi2EnterContinuousTimeMode(inst.c), OK);
+        let mut z0 = [0.0; 6];
+        assert_eq!(fmi2GetEventIndicators(inst.c, z0.as_mut_ptr(), 6), OK);
+        for k in 1..=300 {
+            let (mut x, mut dx, mut z) = ([0.0; 6], [0.0; 6], [0.0; 6]);
+            assert_eq!(fmi2GetContinuousStates(inst.c, x.as_mut_ptr(), 6), OK);
+            assert_eq!(fmi2GetDerivatives(inst.c, dx.as_mut_ptr(), 6), OK);
+            for i in 0..6 {
+                x[i] += 1e-3 * dx[i];
+            }
+            assert_eq!(fmi2SetTime(inst.c, k as f64 * 1e-3), OK);
+            assert_eq!(fmi2SetContinuousStates(inst.c, x.as_ptr(), 6), OK);
+            assert_eq!(fmi2GetEventIndicators(inst.c, z.as_mut_ptr(), 6), OK);
+            if z.iter().zip(&z0).any(|(a, b)| (*a > 0.0) != (*b > 0.0)) {
+                assert_eq!(fmi2EnterEventMode(inst.c), OK);
+                assert_eq!(fmi2NewDiscreteStates(inst.c, &mut info), OK);
+                assert_eq!(fmi2EnterContinuousTimeMode(inst.c), OK);
+                assert_eq!(fmi2GetEventIndicators(inst.c, z.as_mut_ptr(), 6), OK);
+            }
+            z0 = z;
+            bits.extend(x.iter().map(|v| v.to_bits()));
+        }
+    }
+    bits
+}
+
+#[test]
+fn random_model_exchange_call_sequences_follow_the_standard() {
+    let reference = me_clean_run(&mut Instance::new_me("me-reference", false));
+    let n = cases(300);
+    let mut runner = runner(config(n));
+    let result = runner.run(&prop::collection::vec(me_op(), 1..60), |ops| {
+        CASES.fetch_add(1, Ordering::Relaxed);
+        let mut r = MeRunner { inst: Instance::new_me("me-fuzz", true), st: MeSt::Instantiated, t: 0.0, setup: false, wild: false, trace: vec![] };
+        for op in &ops {
+            r.run(op)?;
+        }
+        let s = unsafe { fmi2Reset(r.inst.c) };
+        prop_assert_eq!(s, OK, "fmi2Reset at the end: {:?}\n  {}", r.inst.env.take(), r.trace.join("\n  "));
+        r.inst.env.take();
+        prop_assert!(me_clean_run(&mut r.inst) == reference, "after Reset the ME run differs from a fresh instance's");
+        Ok(())
+    });
+    println!("conformance_fuzz (Model Exchange): {} FMI calls so far, {} Euler steps", CALLS.load(Ordering::Relaxed), STEPS_DONE.load(Ordering::Relaxed));
+    if let Err(e) = result {
+        panic!("{e}");
+    }
 }
