@@ -118,18 +118,39 @@
 //! fmi2FreeInstance frees in any state, including the FMU states the
 //! importer did not free.
 //!
-//! # Model Exchange (next)
+//! # Model Exchange
 //!
-//! ME is meant to be an addition: a `ModelExchange: Model` trait (number of
-//! continuous states and event indicators as associated consts, set_time,
-//! get/set continuous states, derivatives, event indicators, event update,
-//! directional derivatives); the ME states (EventMode, ContinuousTimeMode) as
-//! further bits of [`state::State`] with the ME functions' masks in
-//! [`state::mask`]; `Instance` gains the interface type chosen at
-//! fmi2Instantiate (exit_initialization_mode goes to EventMode for ME), and
-//! `impl<M: ModelExchange> Instance<M>` the ME functions next to the CS ones;
-//! `export_fmi2!` a form that exports both sets. The common part (values,
-//! initialization, logging, FMU state, registry) does not change.
+//! A second mode of the layer, not a copy: [`model::ModelExchange`] (number of
+//! states from the table's `derivative_of` rows, event indicators from
+//! `ModelInfo.model_exchange`; set_time, continuous states, derivatives,
+//! event indicators, nominals, the event update), the ME states EventMode and
+//! ContinuousTimeMode in [`state::State`] with the standard's masks in
+//! [`state::mask`], the interface type chosen at fmi2Instantiate
+//! ([`state::Interface`]; exit of initialization goes to EventMode), the ME
+//! functions in `impl<M: ModelExchange> Instance<M>`, and
+//! `export_fmi2!(Type, model_exchange)`. Values, initialization, logging,
+//! FMU states, the live-instance set and fmi2GetDirectionalDerivative are
+//! shared. Decisions:
+//!
+//! - A function of the other interface type is refused: by its mask in the
+//!   type's own states ("Illegal call sequence"), and in the common states
+//!   (Instantiated, InitializationMode, Terminated, Error) with "<fn> is a
+//!   Model Exchange function; this instance was instantiated with fmuType
+//!   fmi2CoSimulation" (and vice versa).
+//! - In ContinuousTimeMode only continuous inputs may be set; a superset (as
+//!   Reference-FMUs): the continuous states may be set with fmi2SetReal in
+//!   EventMode and ContinuousTimeMode, as fmi2SetContinuousStates does
+//!   (CasADi's DaeBuilder sets states this way).
+//! - Array lengths must equal the declared numbers (nx, ni); states, time and
+//!   seeds must be finite; no non-finite derivative, indicator or directional
+//!   derivative leaves with fmi2OK.
+//! - fmi2NewDiscreteStates never asks for another iteration, never sets a
+//!   time event; fmi2CompletedIntegratorStep never asks for event mode
+//!   (completedIntegratorStepNotNeeded="true").
+//! - fmi2GetDirectionalDerivative (both interfaces): vUnknown outputs or
+//!   state derivatives, vKnown inputs or continuous states.
+//! - An FMU state restores the interface's own states only: a blob of the
+//!   other interface type is refused.
 
 pub mod ffi;
 pub mod instance;
