@@ -14,6 +14,13 @@ from fmpy.fmi2 import fmi2CoSimulation, fmi2ModelExchange
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 
+# The 10 Model Exchange functions of FMI 2.0 (the FMU has both interfaces).
+FMI2_ME_FUNCTIONS = {
+    "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode", "fmi2CompletedIntegratorStep",
+    "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives", "fmi2GetEventIndicators",
+    "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates",
+}
+
 # The 25 common and 9 Co-Simulation functions of FMI 2.0.
 FMI2_CS_FUNCTIONS = {
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
@@ -66,8 +73,11 @@ def test_model_description_declares_the_capabilities_the_binary_implements(model
     assert cs.modelIdentifier == "TrackedVehicle"
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
     assert not cs.canInterpolateInputs
-    assert not cs.providesDirectionalDerivative
+    assert cs.providesDirectionalDerivative
     assert cs.maxOutputDerivativeOrder in (0, None)
+    me = model_description.modelExchange
+    assert me.modelIdentifier == cs.modelIdentifier
+    assert me.providesDirectionalDerivative and me.canGetAndSetFMUstate and me.canSerializeFMUstate
     names = {getattr(c, "name", c) for c in model_description.logCategories}
     assert names >= {"logEvents", "logStatusWarning", "logStatusError", "logAll"}
 
@@ -79,7 +89,7 @@ def test_binary_exports_exactly_the_fmi2_functions(unzipdir):
     so = Path(unzipdir, "binaries", "linux64", "TrackedVehicle.so")
     out = subprocess.run([nm, "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True).stdout
     names = {line.split()[-1] for line in out.splitlines() if line.strip()}
-    assert names == FMI2_CS_FUNCTIONS
+    assert names == FMI2_CS_FUNCTIONS | FMI2_ME_FUNCTIONS
 
 
 def test_version_and_platform(make_slave):
@@ -100,12 +110,12 @@ def _instantiate_raw(model_description, unzipdir, log, *, kind=fmi2CoSimulation,
     return s, c
 
 
-def test_instantiate_rejects_wrong_guid_and_model_exchange(model_description, unzipdir):
+def test_instantiate_rejects_wrong_guid_and_accepts_both_interfaces(model_description, unzipdir):
     from conftest import Log
 
     for kw, word in [
         (dict(guid=b"{00000000-0000-0000-0000-000000000000}"), "GUID"),
-        (dict(kind=fmi2ModelExchange), "Co-Simulation only"),
+        (dict(kind=fmi2ModelExchange, resource=b"file:///tmp"), None),
         (dict(kind=7), "unknown fmuType 7"),
         (dict(name=None), "instanceName is NULL"),
         (dict(guid=None, resource=b"file:///tmp"), None),
@@ -309,9 +319,10 @@ def test_status_queries(make_slave, vr):
 @pytest.mark.parametrize("call, word", [
     (lambda s, vr: s.setRealInputDerivatives([vr["omega_L"]], [1], [0.5]), "canInterpolateInputs"),
     (lambda s, vr: s.getRealOutputDerivatives([vr["X"]], [1]), "maxOutputDerivativeOrder"),
-    (lambda s, vr: s.getDirectionalDerivative([vr["X"]], [vr["omega_L"]], [1.0]), "directional derivatives"),
 ])
 def test_unsupported_optional_functions_say_so(make_slave, vr, call, word):
+    # (fmi2GetDirectionalDerivative is provided: tests/test_model_exchange.py,
+    # tests/test_casadi.py, fmu/tests/model_exchange.rs.)
     s, log = make_slave()
     init(s)
     expect_error(lambda: call(s, vr))

@@ -61,7 +61,21 @@ def test_fmpy_reads_what_the_generator_wrote(fmu):
     assert md.description == root.get("description")
     assert md.generationTool == root.get("generationTool")
     assert md.variableNamingConvention == "flat"
-    assert md.numberOfEventIndicators == 0
+    assert md.numberOfEventIndicators == int(root.get("numberOfEventIndicators"))
+    me_el = root.find("ModelExchange")
+    assert (md.modelExchange is None) == (me_el is None)
+    if me_el is not None:
+        me = md.modelExchange
+        assert me.modelIdentifier == me_el.get("modelIdentifier")
+        # (fmpy 0.3.32 reads completedIntegratorStepNotNeeded into needsCompletedIntegratorStep, inverted.)
+        assert me.needsCompletedIntegratorStep == (not _bool(me_el.get("completedIntegratorStepNotNeeded")))
+        for attr in ["needsExecutionTool", "canBeInstantiatedOnlyOncePerProcess",
+                     "canNotUseMemoryManagementFunctions", "canGetAndSetFMUstate", "canSerializeFMUstate",
+                     "providesDirectionalDerivative"]:
+            assert getattr(me, attr) == _bool(me_el.get(attr)), attr
+        ders = [d.variable.name for d in md.derivatives]
+        assert ders == [root.findall("ModelVariables/ScalarVariable")[int(u.get("index")) - 1].get("name")
+                        for u in root.findall("ModelStructure/Derivatives/Unknown")]
 
     cs_el = root.find("CoSimulation")
     cs = md.coSimulation
