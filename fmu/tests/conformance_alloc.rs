@@ -2,7 +2,7 @@
 //! fmi2DoStep, fmi2GetReal (and Get/SetInteger, Get/SetBoolean) through the
 //! exported C functions allocate nothing once an instance runs, with both
 //! solvers; neither do fmi2GetFMUstate into an existing state and
-//! fmi2SetFMUstate. Counted by a global allocator that counts the
+//! fmi2SetFMUstate, nor the Model Exchange loop. Counted by a global allocator that counts the
 //! allocations of the calling thread (the FMU is linked into this test
 //! binary, so its allocations go through it).
 
@@ -99,6 +99,55 @@ fn fmu_state_get_and_set_allocate_nothing() {
         assert_eq!(n, 0, "{n} allocations in 100 get/set/serialize/deserialize rounds");
         assert_eq!(fmi2FreeFMUstate(inst.c, &mut s), OK);
     }
+}
+
+/// The Model Exchange integration loop (set time, states, inputs; get
+/// derivatives, event indicators, outputs; completed step; a directional
+/// derivative; an event iteration every 50 steps) allocates nothing.
+#[test]
+fn the_model_exchange_loop_allocates_nothing() {
+    let mut inst = Instance::new_me("alloc-me", false);
+    inst.setup_and_init(0.0);
+    let ins = [vr::OMEGA_L, vr::OMEGA_R];
+    let outs = output_vrs();
+    let mut y = vec![0.0; outs.len()];
+    let ders = [vr::DER_X, vr::DER_Y, vr::DER_PSI, vr::DER_VX, vr::DER_VY, vr::DER_YAW_RATE];
+    let knowns = [vr::X, vr::Y, vr::PSI, vr::VX, vr::VY, vr::YAW_RATE, vr::OMEGA_L, vr::OMEGA_R];
+    let seed = [0.0, 0.0, 0.1, 1.0, 0.2, 0.3, 1.0, -1.0];
+    let (mut x, mut dx, mut z, mut dd) = ([0.0; 6], [0.0; 6], [0.0; 6], [0.0; 6]);
+    let mut info = EventInfo::default();
+    unsafe {
+        assert_eq!(fmi2NewDiscreteStates(inst.c, &mut info), OK);
+        assert_eq!(fmi2EnterContinuousTimeMode(inst.c), OK);
+    }
+    let mut step = |k: usize| unsafe {
+        let u = [4.0, 2.0 + (k % 5) as f64 * 0.1];
+        assert_eq!(fmi2SetReal(inst.c, ins.as_ptr(), 2, u.as_ptr()), OK);
+        assert_eq!(fmi2GetContinuousStates(inst.c, x.as_mut_ptr(), 6), OK);
+        assert_eq!(fmi2GetDerivatives(inst.c, dx.as_mut_ptr(), 6), OK);
+        for i in 0..6 {
+            x[i] += 1e-4 * dx[i];
+        }
+        assert_eq!(fmi2SetTime(inst.c, k as f64 * 1e-4), OK);
+        assert_eq!(fmi2SetContinuousStates(inst.c, x.as_ptr(), 6), OK);
+        assert_eq!(fmi2GetEventIndicators(inst.c, z.as_mut_ptr(), 6), OK);
+        let (mut enter, mut term) = (0, 0);
+        assert_eq!(fmi2CompletedIntegratorStep(inst.c, 1, &mut enter, &mut term), OK);
+        assert_eq!(fmi2GetReal(inst.c, outs.as_ptr(), outs.len(), y.as_mut_ptr()), OK);
+        let s = fmi2GetDirectionalDerivative(inst.c, ders.as_ptr(), 6, knowns.as_ptr(), 8, seed.as_ptr(), dd.as_mut_ptr());
+        assert_eq!(s, OK);
+        if k % 50 == 0 {
+            assert_eq!(fmi2EnterEventMode(inst.c), OK);
+            assert_eq!(fmi2NewDiscreteStates(inst.c, &mut info), OK);
+            assert_eq!(fmi2EnterContinuousTimeMode(inst.c), OK);
+        }
+    };
+    for k in 0..10 {
+        step(k);
+    }
+    let (n, ()) = allocations(|| (10..1010).for_each(&mut step));
+    assert_eq!(n, 0, "{n} allocations in 1000 Model Exchange steps");
+    assert!(y.iter().all(|v| v.is_finite()));
 }
 
 #[test]
