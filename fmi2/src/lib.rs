@@ -1,6 +1,7 @@
 //! A generic FMI 2.0 layer (like Reference-FMUs' fmi2Functions.c +
 //! cosimulation.c): written once, generic over the model traits of
-//! [`model`]; a model crate exports the 34 `fmi2*` C functions with one call
+//! [`model`]; a model crate exports the 34 `fmi2*` C functions of
+//! Co-Simulation, or the 44 of Co-Simulation and Model Exchange, with one call
 //! of [`export_fmi2!`]. Two models use it: the TrackedVehicle (crate
 //! `tracked_vehicle`) and the trivial Feedthrough (crate `feedthrough`).
 //!

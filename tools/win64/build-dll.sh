@@ -7,7 +7,8 @@
 # (--locked); std's own dependencies from the crate registry.
 #
 # Then checks the DLL as Windows will see it: it exports exactly the FMI 2.0
-# Co-Simulation functions, and imports only DLLs that every Windows 10+ has
+# functions of the FMU's two interfaces (the 34 of Co-Simulation and the 10
+# of Model Exchange), and imports only DLLs that every Windows 10+ has
 # (no mingw runtime DLLs such as libgcc_s_seh-1.dll or libwinpthread-1.dll).
 # Prints the path, the build time and the size.
 set -euo pipefail
@@ -35,10 +36,21 @@ ms=$(( ($(date +%s%N) - start) / 1000000 ))
 
 dump=$(x86_64-w64-mingw32-objdump -p "$DLL")
 exports=$(printf '%s\n' "$dump" | sed -n '/^\[Ordinal\/Name Pointer\] Table/,/^$/p' | awk '/^\t\[/ {print $NF}' | sort)
-n=$(printf '%s\n' "$exports" | grep -c '^fmi2' || true)
-other=$(printf '%s\n' "$exports" | grep -v '^fmi2' | grep -v '^$' || true)
-if [ "$n" != 34 ] || [ -n "$other" ]; then
-  echo "build-dll: $DLL exports $n fmi2 functions (want the 34 of FMI 2.0 CS) and: ${other:-nothing else}" >&2
+# The 34 functions of FMI 2.0 Co-Simulation and the 10 of Model Exchange.
+want=$(printf '%s\n' fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate fmi2FreeInstance \
+  fmi2SetupExperiment fmi2EnterInitializationMode fmi2ExitInitializationMode fmi2Terminate fmi2Reset \
+  fmi2GetReal fmi2GetInteger fmi2GetBoolean fmi2GetString fmi2SetReal fmi2SetInteger fmi2SetBoolean fmi2SetString \
+  fmi2GetFMUstate fmi2SetFMUstate fmi2FreeFMUstate fmi2SerializedFMUstateSize fmi2SerializeFMUstate \
+  fmi2DeSerializeFMUstate fmi2GetDirectionalDerivative fmi2SetRealInputDerivatives fmi2GetRealOutputDerivatives \
+  fmi2DoStep fmi2CancelStep fmi2GetStatus fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus \
+  fmi2GetStringStatus \
+  fmi2EnterEventMode fmi2NewDiscreteStates fmi2EnterContinuousTimeMode fmi2CompletedIntegratorStep fmi2SetTime \
+  fmi2SetContinuousStates fmi2GetDerivatives fmi2GetEventIndicators fmi2GetContinuousStates \
+  fmi2GetNominalsOfContinuousStates | sort)
+got=$(printf '%s\n' "$exports" | grep -v '^$' || true)
+if [ "$got" != "$want" ]; then
+  echo "build-dll: $DLL does not export exactly the 44 FMI 2.0 CS + ME functions:" >&2
+  diff <(printf '%s\n' "$want") <(printf '%s\n' "$got") | sed 's/^</  missing:/; s/^>/  extra:/' | grep -E 'missing|extra' >&2 || true
   exit 1
 fi
 imports=$(printf '%s\n' "$dump" | awk '/DLL Name:/ {print $3}' | sort -u | paste -sd' ')
@@ -48,5 +60,5 @@ for d in $imports; do
     *) echo "build-dll: $DLL imports $d, which Windows does not ship (link it statically)" >&2; exit 1 ;;
   esac
 done
-printf 'build-dll: %s (%s bytes, built in %d.%d s; exports the 34 FMI 2.0 CS functions; imports %s)\n' \
+printf 'build-dll: %s (%s bytes, built in %d.%d s; exports the 44 FMI 2.0 CS + ME functions; imports %s)\n' \
   "$DLL" "$(stat -c %s "$DLL")" $((ms / 1000)) $((ms % 1000 / 100)) "$imports"
