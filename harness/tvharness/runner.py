@@ -558,6 +558,28 @@ class FmuRunner:
                 raise CaseTimeout(f"stopped after {timeout:g} s of wall time at t = {t[k + 1]:g} s "
                                   f"of {t[-1] - t[0]:g} s")
 
+    # -- stepping by hand (a closed loop: tvharness track) ---------------------
+    def start(self, t_stop: float, params=None, u0=(0.0, 0.0), t0: float = 0.0) -> None:
+        """Begin a run that the caller steps with :meth:`step` (a controller in the loop):
+        a fresh instance, ``params`` set, inputs ``u0``, initialized at ``t0``; ``t_stop``
+        is the stop time declared to fmi2SetupExperiment (no step may end after it)."""
+        self._start(Plan([t0, float(t_stop)], [], [], [], (float(u0[0]), float(u0[1])), []), params)
+        self._t = float(t0)
+
+    def step(self, omega_L: float, omega_R: float, h: float) -> float:
+        """Hold the inputs over one communication step of ``h`` from the current time (one
+        ``fmi2DoStep``); returns the new time. Read outputs with :meth:`read`."""
+        c = self.component
+        self._in_val[0], self._in_val[1] = omega_L, omega_R
+        st = self._set_real(c, self._in_vr, 2, self._in_val)
+        if st:
+            self._check("fmi2SetReal", st, f"(inputs) at t = {self._t:g} s")
+        st = self._do(c, self._t, h, 1)
+        if st:
+            self._check("fmi2DoStep", st, f"from t = {self._t:g} s (step {h:g} s)")
+        self._t += h
+        return self._t
+
     def simulate(self, times, omega_L, omega_R, params=None, outputs=None, step=None,
                  interpolation="previous", t_out=None, t_stop=None):
         """One run on the instance (``plan`` + ``run``); a structured array sampled at ``t_out``."""
