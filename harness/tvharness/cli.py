@@ -24,9 +24,11 @@ REPORT_BUGS_TO = ("the TrackedVehicle project's issue tracker (with the command 
                   "message and the traceback below)")
 
 from . import bench, borealtc, generate, manoeuvres, sweep, validate
+from . import linearize, track
 
 MODULES = {"manoeuvres": manoeuvres, "validate": validate, "generate": generate,
-           "borealtc": borealtc, "sweep": sweep, "bench": bench}
+           "borealtc": borealtc, "sweep": sweep, "bench": bench,
+           "linearize": linearize, "track": track}
 SUBCOMMANDS = list(MODULES)
 
 

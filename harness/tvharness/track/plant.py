@@ -1,0 +1,147 @@
+"""The plant (the Co-Simulation FMU through :class:`tvharness.runner.FmuRunner`, one
+``fmi2DoStep`` per control period) and what both controllers know about the vehicle
+from it before a run (:func:`identify`: steady-state gains and limits at the bounds)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..runner import FmuRunner, Plan
+
+#: the plant outputs that are the full state (docs/model.md: [X, Y, psi, u, v, r])
+STATE_OUTPUTS = ("X", "Y", "psi", "vx", "vy", "yaw_rate")
+
+
+class CoSimPlant:
+    """The Co-Simulation FMU as the plant: :meth:`reset` starts a run at a pose and speed,
+    :meth:`step` holds the inputs over one period and returns the measured state (the
+    outputs :data:`STATE_OUTPUTS`: full state feedback, no noise)."""
+
+    def __init__(self, fmu, params: dict):
+        self.runner = FmuRunner(fmu, instance_name="tvharness-plant")
+        missing = [o for o in STATE_OUTPUTS if o not in self.runner.outputs]
+        if missing:
+            self.runner.close()
+            raise InputError(f"--fmu {fmu}: the FMU has no output {', '.join(missing)} (the plant's state)")
+        self.params = dict(params)
+        self._vr = None
+
+    def value(self, name: str):
+        """A parameter's value in the plant: the one set, else the FMU's start value."""
+        return self.params.get(name, self.runner.start_value(name))
+
+    def reset(self, pose, speed: float, u0, t_stop: float) -> np.ndarray:
+        x0, y0, psi0 = pose
+        p = {**self.params, "X0": float(x0), "Y0": float(y0), "psi0": float(psi0), "V0": float(speed)}
+        self.runner.start(t_stop, p, u0)
+        return self.state()
+
+    def state(self) -> np.ndarray:
+        d = self.runner.read(STATE_OUTPUTS)
+        return np.array([d[o] for o in STATE_OUTPUTS])
+
+    def step(self, w, dt: float) -> np.ndarray:
+        self.runner.step(float(w[0]), float(w[1]), dt)
+        return self.state()
+
+    def close(self):
+        self.runner.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+@dataclass(frozen=True)
+class Capability:
+    """Steady-state facts about the vehicle at a path speed, from the plant FMU itself
+    (steady turns of ``settle`` s): ``omega_c`` (rad/s) drives straight at ``speed``;
+    ``speed_ratio`` = u / (r_s omega) straight ahead (longitudinal slip); ``yaw_ratio`` =
+    steady yaw rate / kinematic yaw rate ``r_s (omega_R - omega_L) / (2 b)`` for a small
+    difference; ``kappa_max`` (1/m) the steady curvature with the largest difference the
+    bounds allow around ``omega_c``; ``speed_max`` (m/s) straight at ``omega_max``."""
+
+    speed: float
+    r_s: float
+    b: float
+    omega_c: float
+    speed_ratio: float
+    yaw_ratio: float
+    kappa_max: float
+    speed_max: float
+
+    def inputs_for(self, speed: float, yaw_rate):
+        """``(omega_L, omega_R)`` for a speed and yaw rate(s) through the identified steady-state
+        gains (the feed-forward of both controllers)."""
+        c = speed / (self.r_s * self.speed_ratio)
+        d = np.asarray(yaw_rate, float) * self.b / (self.r_s * self.yaw_ratio)
+        return c - d, c + d
+
+
+def identify(fmu, params: dict, speed: float, limits: dict, settle: float = 20.0) -> Capability:
+    """Steady states of the plant at constant inputs (:meth:`FmuRunner.final`)."""
+    lo, hi = limits["omega_min"], limits["omega_max"]
+    with FmuRunner(fmu, instance_name="tvharness-identify") as r:
+        r_s = float(params.get("r", r.start_value("r")))
+        b = float(params.get("b", r.start_value("b")))
+        outs = ["vx", "yaw_rate"]
+
+        def steady(wl, wr):
+            p = {**params, "V0": float(speed)}
+            v = r.final(Plan.constant(wl, wr, settle), params=p, outputs=outs)
+            return v["vx"], v["yaw_rate"]
+
+        w0 = speed / r_s
+        u0, _ = steady(w0, w0)
+        if not (u0 > 0):
+            raise InputError(f"the vehicle does not move forward at omega = {w0:g} rad/s (u = {u0:g} m/s)")
+        ratio = u0 / (r_s * w0)
+        wc = speed / (r_s * ratio)
+        um, _ = steady(hi, hi)
+        d = 0.05
+        _, r1 = steady(wc - d, wc + d)
+        r_kin = r_s * d / b
+        yaw_ratio = r1 / r_kin
+        dmax = min(hi - wc, wc - lo)
+        if dmax > 0:
+            ut, rt = steady(wc - dmax, wc + dmax)
+            kmax = abs(rt) / max(abs(ut), 1e-9)
+        else:
+            kmax = 0.0
+    if not (yaw_ratio > 0):
+        raise InputError(f"the vehicle does not turn for a small track-speed difference at {speed:g} m/s "
+                         f"(yaw rate {r1:g} rad/s at omega = {wc:g} -/+ {d:g} rad/s): a yaw dead zone "
+                         "(lateral_law = 0?); the tracker needs lateral_law = 1")
+    return Capability(speed, r_s, b, wc, ratio, yaw_ratio, kmax, um)
+
+
+#: the share of the steady-state limits a path may ask for (the rest is for corrections)
+MARGIN = 0.9
+
+
+def check_reachable(path, cap: Capability) -> None:
+    """An :class:`~tvharness.errors.InputError` when the path asks for more speed or
+    curvature than the vehicle reaches at the bounds (with :data:`MARGIN`)."""
+    lim = path.limits
+    where = f"{path.source}: path '{path.name}'"
+    if cap.omega_c > lim["omega_max"] or cap.omega_c < lim["omega_min"]:
+        raise InputError(f"{where} is unreachable: speed {path.speed:g} m/s needs omega = {cap.omega_c:.3g} rad/s "
+                         f"on both tracks, outside the bounds [{lim['omega_min']:g}, {lim['omega_max']:g}] rad/s")
+    if path.speed > MARGIN * cap.speed_max:
+        raise InputError(f"{where} is unreachable: speed {path.speed:g} m/s is more than {MARGIN:.0%} of the "
+                         f"vehicle's top speed {cap.speed_max:.3g} m/s at omega_max = {lim['omega_max']:g} rad/s "
+                         "(no margin left to steer): slow down or raise omega_max")
+    n = int(round(path.length / 0.001)) + 1
+    ka = np.abs(path.kappa[:n])
+    i = int(np.argmax(ka))
+    if ka[i] > MARGIN * cap.kappa_max:
+        raise InputError(f"{where} is unreachable: curvature {ka[i]:.3g} 1/m (radius {1 / ka[i]:.3g} m) at "
+                         f"s = {path.s[i]:.3g} m; at {path.speed:g} m/s with omega in [{lim['omega_min']:g}, "
+                         f"{lim['omega_max']:g}] rad/s the vehicle turns at most {cap.kappa_max:.3g} 1/m (radius "
+                         f"{1 / cap.kappa_max if cap.kappa_max > 0 else math.inf:.3g} m) in a steady turn, and "
+                         f"{MARGIN:.0%} of it is allowed: use a larger radius, a lower speed or wider bounds")
