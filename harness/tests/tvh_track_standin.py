@@ -45,6 +45,10 @@ class StandInModel:
         B[5, 0], B[5, 1] = -g, g
         return A, B
 
+    def jacobians(self, x, w, outputs=False):
+        A, B = self.jac(x, w)
+        return self.f(x, w), A, B, None, None
+
     def jacobians_along(self, X, U):
         n = len(X)
         F = np.empty((n, 6))

@@ -513,7 +513,7 @@ def _point(model: MeModel, at: dict, base: dict):
 
 
 def _fmt(v: float) -> str:
-    return f"{v:.6g}"
+    return f"{v + 0.0:.6g}"
 
 
 def _matrix_md(M, rows, cols) -> str:

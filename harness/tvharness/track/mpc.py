@@ -67,6 +67,16 @@ class Mpc:
         self.lo, self.hi = lim["omega_min"], lim["omega_max"]
         self.dw = lim["rate_max"] * self.dt
         self.corridor = float(tuning["corridor"])
+        self.trust = float(tuning["trust"])
+        self.sqp = int(tuning["sqp_iterations"])
+        self.sqp_tol = float(tuning["sqp_tol"])
+        # the states' scales of "moved" (another SQP iteration beyond one of them)
+        sc = np.empty(nx)
+        sc[[self.iX, self.iY]] = 1e-3
+        sc[self.ipsi] = 1e-2
+        sc[[self.iu, self.iv]] = 5e-3
+        sc[self.ir] = 2e-2
+        self.scale = sc
         self._build()
         self.prob = osqp.OSQP()
         self.prob.setup(self.P, np.zeros(self.n), self.A, self.l, self.u, verbose=False,
@@ -163,42 +173,56 @@ class Mpc:
     # -- run -------------------------------------------------------------------
     def reset(self, x0, w_prev):
         self.proj = Projector(self.path)
-        self.Xbar = None
         self.Ubar = None
+        self.Xguess = None
         self.z = None
         self.w_prev = None if w_prev is None else np.asarray(w_prev, float)
 
-    def __call__(self, y):
-        """The input for the measured plant state ``y`` (:data:`STATE_OUTPUTS` order) and an
-        info dict (timings, QP status, fallback)."""
-        t0 = time.perf_counter()
-        N, nx, nu, dt, path, cap = self.N, self.nx, self.nu, self.dt, self.path, self.cap
-        x0 = np.asarray(y, float)[self.perm]
-        s0, _ = self.proj(x0[self.iX], x0[self.iY])
-        v = path.speed
-        sk = s0 + v * dt * np.arange(0, N + 1)
-        xy, th, ka = path.at(sk)
-        wrap = 2 * math.pi * round((x0[self.ipsi] - th[0]) / (2 * math.pi))
-        th = th + wrap
-        wl, wr = cap.inputs_for(v, v * ka[:N])
-        wff = np.column_stack([wl, wr])
-        if self.Xbar is None:
-            Xbar = np.zeros((N, nx))
-            Xbar[:, self.iX], Xbar[:, self.iY], Xbar[:, self.ipsi] = xy[:N, 0], xy[:N, 1], th[:N]
-            Xbar[:, self.iu] = v
-            Xbar[:, self.ir] = v * ka[:N]
-            Ubar = wff.copy()
-        else:
-            Xbar, Ubar = self.Xbar, self.Ubar
-        Xbar[0] = x0
-        w_prev = self.w_prev if self.w_prev is not None else wff[0]
-        t1 = time.perf_counter()
-        F, Ac, Bc = self.model.jacobians_along(Xbar, Ubar)
-        t2 = time.perf_counter()
-        Ad, Bd, gd = zoh(Ac, Bc, dt, F)
-        c = Xbar + gd - np.einsum("kij,kj->ki", Ad, Xbar) - np.einsum("kij,kj->ki", Bd, Ubar)
-        t3 = time.perf_counter()
-        # constraint values
+    def _linearize(self, x0, w_prev, Ubar, Xguess=None):
+        """The QP's model ``x_{k+1} = Ad_k x_k + Bd_k w_k + c_k`` along the nominal trajectory:
+        ``(Xlin, Ad, Bd, c, t_fmu)``.
+
+        Step k is linearised at (x_k, u_{k-1}), u_{-1} = ``w_prev`` (the input the plant
+        holds): the velocities at x_k are near their quasi-steady state for the input before
+        it, and the step's input change is a deviation (linearising at an input the
+        velocities are far from equilibrium with mispredicts the stiff, saturating
+        traction). The nominal states x_k are rolled out from ``x0`` with the nominal inputs
+        ``Ubar`` through the linearised model itself (sequential: one zero-order hold per
+        step), or, given ``Xguess`` (the last period's converged prediction, shifted: the
+        measurement agreed with it), taken from it (all points at once, one batched zero-order
+        hold). Linearising at predicted states that are not converged diverged in the
+        line-offset transient (the linear predictions of the stiff velocities are poor far
+        from the nominal): then the rollout is used."""
+        N, nx, nu, dt = self.N, self.nx, self.nu, self.dt
+        Ulin = np.vstack([w_prev[None, :], Ubar[:-1]])
+        if Xguess is not None:
+            Xlin = np.vstack([x0[None, :], Xguess])
+            c0 = time.perf_counter()
+            F, Ac, Bc = self.model.jacobians_along(Xlin[:N], Ulin)
+            t_fmu = time.perf_counter() - c0
+            Ad, Bd, g = zoh(Ac, Bc, dt, F)
+            c = Xlin[:N] + g - np.einsum("kij,kj->ki", Ad, Xlin[:N]) - np.einsum("kij,kj->ki", Bd, Ulin)
+            return Xlin, Ad, Bd, c, t_fmu
+        Xlin = np.empty((N + 1, nx))
+        Xlin[0] = x0
+        Ad = np.empty((N, nx, nx))
+        Bd = np.empty((N, nx, nu))
+        c = np.empty((N, nx))
+        jac = self.model.jacobians
+        t_fmu = 0.0
+        for k in range(N):
+            c0 = time.perf_counter()
+            f, A, B, _, _ = jac(Xlin[k], Ulin[k], outputs=False)
+            t_fmu += time.perf_counter() - c0
+            Ad[k], Bd[k], g = zoh(A, B, dt, f)
+            c[k] = Xlin[k] + g - Ad[k] @ Xlin[k] - Bd[k] @ Ulin[k]
+            Xlin[k + 1] = Ad[k] @ Xlin[k] + Bd[k] @ Ubar[k] + c[k]
+        return Xlin, Ad, Bd, c, t_fmu
+
+    def _update(self, x0, w_prev, Ubar, ref, Ad, Bd, c):
+        """Load the QP's values for this model and reference into OSQP."""
+        N, nx, nu = self.N, self.nx, self.nu
+        xy, th, ka, wff, v = ref
         vals = [self._const_A[:N * nx], -Ad[1:].ravel(), -Bd.ravel(),
                 self._const_A[N * nx + (N - 1) * nx * nx + N * nx * nu:]]
         nrm = np.column_stack([-np.sin(th[1:]), np.cos(th[1:])])  # left normal at each reference point
@@ -213,17 +237,24 @@ class Mpc:
         m0 = N * nx
         lo = np.full((N, nu), self.lo)
         hi = np.full((N, nu), self.hi)
-        lo[0] = np.maximum(lo[0], w_prev - self.dw)
-        hi[0] = np.minimum(hi[0], w_prev + self.dw)
+        if self.trust > 0:  # the linear model is trusted this far from the nominal inputs
+            lo = np.maximum(lo, Ubar - self.trust)
+            hi = np.minimum(hi, Ubar + self.trust)
+        lo0 = np.maximum(lo[0], w_prev - self.dw)
+        hi0 = np.minimum(hi[0], w_prev + self.dw)
+        if np.any(lo0 > hi0):  # a nominal far from the held input (first period, fallback)
+            lo0 = np.maximum(self.lo, w_prev - self.dw)
+            hi0 = np.minimum(self.hi, w_prev + self.dw)
+        lo[0], hi[0] = lo0, hi0
         l[m0:m0 + N * nu], u[m0:m0 + N * nu] = lo.ravel(), hi.ravel()
         m1 = m0 + N * nu
         l[m1:m1 + (N - 1) * nu] = -self.dw
         u[m1:m1 + (N - 1) * nu] = self.dw
         m2 = m1 + (N - 1) * nu
         if self.corridor > 0:
-            ref = np.einsum("ki,ki->k", nrm, xy[1:])
-            l[m2:m2 + N] = ref - self.corridor
-            u[m2:m2 + N] = ref + self.corridor
+            r = np.einsum("ki,ki->k", nrm, xy[1:])
+            l[m2:m2 + N] = r - self.corridor
+            u[m2:m2 + N] = r + self.corridor
         # cost: position block in the path frame, then the other states, then inputs
         st = self.t
         Qp = (st["q_lateral"] * nrm[:, :, None] * nrm[:, None, :]
@@ -233,8 +264,7 @@ class Mpc:
         Pp = np.column_stack([Qp[:, a, a], Qp[:, a, b], Qp[:, b, b]]) * 2
         Px = np.concatenate([Pp.ravel(), self._P_o, self._P_w])[self._perm_P]
         q = np.zeros(self.n)
-        xs = np.arange(1, N + 1)
-        base = (xs - 1) * nx
+        base = np.arange(N) * nx
         qpos = -2 * np.einsum("kij,kj->ki", Qp, xy[1:])
         q[base + iX] = qpos[:, 0]
         q[base + iY] = qpos[:, 1]
@@ -245,38 +275,85 @@ class Mpc:
         qw[0] -= 2 * st["r_rate"] * w_prev
         q[N * nx:] = qw.ravel()
         self.prob.update(q=q, l=l, u=u, Px=Px, Ax=Ax)
-        if self.z is not None:
-            self.prob.warm_start(x=self.z)
-        t4 = time.perf_counter()
-        res = self.prob.solve(raise_error=False)
-        t5 = time.perf_counter()
-        status = res.info.status
-        info = {"status": status, "iter": int(res.info.iter), "fallback": ""}
-        if status in SOLVED and res.x is not None and np.all(np.isfinite(res.x)):
-            z = np.asarray(res.x)
-            X = z[:N * nx].reshape(N, nx)
-            W = z[N * nx:].reshape(N, nu)
-            w = W[0]
-            # next period's nominal: the prediction and the plan shifted by one period
-            self.Xbar = X.copy()
-            self.Ubar = np.vstack([W[1:], W[-1:]])
+
+    def __call__(self, y):
+        """The input for the measured plant state ``y`` (:data:`STATE_OUTPUTS` order) and an
+        info dict (timings, QP status, fallback, SQP iterations)."""
+        t0 = time.perf_counter()
+        N, nx, nu, dt, path, cap = self.N, self.nx, self.nu, self.dt, self.path, self.cap
+        x0 = np.asarray(y, float)[self.perm]
+        s0, _ = self.proj(x0[self.iX], x0[self.iY])
+        v = path.speed
+        xy, th, ka = path.at(s0 + v * dt * np.arange(0, N + 1))
+        th = th + 2 * math.pi * round((x0[self.ipsi] - th[0]) / (2 * math.pi))
+        wl, wr = cap.inputs_for(v, v * ka[:N])
+        wff = np.column_stack([wl, wr])
+        ref = (xy, th, ka, wff, v)
+        Ubar = np.clip(wff, self.lo, self.hi) if self.Ubar is None else self.Ubar
+        w_prev = self.w_prev if self.w_prev is not None else wff[0]
+        z0 = self.z
+        Xguess = None
+        if self.Xguess is not None and np.max(np.abs(x0 - self.x1_pred) / self.scale) <= 1.0:
+            Xguess = self.Xguess
+        info_batched = Xguess is not None
+        t1 = time.perf_counter()
+        t_lin = t_disc = t_build = t_qp = 0.0
+        info = {"fallback": "", "sqp": 0, "iter": 0, "batched": info_batched}
+        X = W = None
+        converged = False
+        for it in range(self.sqp):
+            # a sequential QP: linearise along the nominal, solve, and again along the solution
+            # while it moved more than sqp_tol from the nominal inputs
+            c0 = time.perf_counter()
+            Xlin, Ad, Bd, c, t_fmu = self._linearize(x0, w_prev, Ubar, Xguess)
+            Xguess = None  # further iterations roll out
+            c1 = time.perf_counter()
+            self._update(x0, w_prev, Ubar, ref, Ad, Bd, c)
+            if z0 is not None:
+                self.prob.warm_start(x=z0)
+            c2 = time.perf_counter()
+            res = self.prob.solve(raise_error=False)
+            c3 = time.perf_counter()
+            t_lin += t_fmu
+            t_disc += c1 - c0 - t_fmu
+            t_build += c2 - c1
+            t_qp += c3 - c2
+            info["sqp"] = it + 1
+            info["iter"] += int(res.info.iter)
+            info["status"] = res.info.status
+            if not (res.info.status in SOLVED and res.x is not None and np.all(np.isfinite(res.x))):
+                X = W = None
+                break
+            z0 = np.asarray(res.x)
+            X = z0[:N * nx].reshape(N, nx)
+            W = z0[N * nx:].reshape(N, nu)
+            # how far the solution moved from the linearisation: inputs, and states (scaled)
+            moved = max(float(np.max(np.abs(W - Ubar))) / self.sqp_tol,
+                        float(np.max(np.abs(X[:-1] - Xlin[1:N]) / self.scale)))
+            Ubar = W.copy()
+            if moved <= 1.0:
+                converged = True
+                break
+        if W is not None:
+            w = W[0].copy()
             self.pred = np.vstack([x0, X])
-        elif self.Ubar is not None:
-            # the previous plan's next input; the nominal shifts on by one period
-            w = self.Ubar[0].copy()
-            info["fallback"] = "previous plan"
-            self.Xbar = np.vstack([Xbar[1:], Xbar[-1:]])
-            self.Ubar = np.vstack([self.Ubar[1:], self.Ubar[-1:]])
-            self.pred = None
+            self.plan = W.copy()
         else:
-            w = w_prev.copy()
-            info["fallback"] = "hold"
+            # not solved: the nominal plan (the previous plan shifted; the feed-forward at the start)
+            W = Ubar
+            X = Xlin[1:]
+            w = W[0].copy()
+            info["fallback"] = "previous plan" if self.Ubar is not None else "feed-forward"
             self.pred = None
-        if self.Xbar is not None:
-            self.z = np.concatenate([np.vstack([self.Xbar[1:], self.Xbar[-1:]]).ravel(), self.Ubar.ravel()])
+        # next period's nominal inputs and warm start: this plan shifted by one period
+        self.Ubar = np.vstack([W[1:], W[-1:]])
+        self.z = np.concatenate([np.vstack([X[1:], X[-1:]]).ravel(), self.Ubar.ravel()])
+        # the next period may linearise along this prediction if it converged and comes true
+        self.Xguess = X[1:].copy() if converged else None
+        self.x1_pred = X[0].copy()
         w = np.clip(np.clip(w, w_prev - self.dw, w_prev + self.dw), self.lo, self.hi)
         self.w_prev = w.copy()
         t6 = time.perf_counter()
-        info.update(t_ref=t1 - t0, t_lin=t2 - t1, t_disc=t3 - t2, t_build=t4 - t3, t_qp=t5 - t4,
+        info.update(t_ref=t1 - t0, t_lin=t_lin, t_disc=t_disc, t_build=t_build, t_qp=t_qp,
                     t_total=t6 - t0, s=s0)
         return w, info

@@ -18,6 +18,9 @@ MPC_KEYS = {
     "terminal": (0.0, 1e6, False),     # the last stage's state weights times this
     "r_input": (0.0, 1e12, False),     # (s/rad)^2: inputs to the feed-forward
     "r_rate": (0.0, 1e12, False),      # (s/rad)^2: input change per period
+    "trust": (0.0, 1e4, False),        # rad/s: |w_k - nominal w_k| bound (0: none), the linear model's trust region
+    "sqp_iterations": (1, 20, True),   # QPs per period at most (re-linearised along the last solution)
+    "sqp_tol": (0.0, 1e4, False),      # rad/s: another QP while the solution moved more than this
     "corridor": (0.0, 1e3, False),     # m: hard |lateral error| bound on the predictions (0: none)
     "max_iter": (10, 1e6, True),       # OSQP iterations
     "eps": (1e-10, 1e-1, False),       # OSQP absolute and relative tolerance
@@ -26,10 +29,10 @@ MPC_KEYS = {
 MPC_DEFAULTS = {
     "dt": 0.1, "horizon": 20,
     "q_lateral": 1.0e4, "q_longitudinal": 1.0e3, "q_heading": 20.0,
-    "q_speed": 100.0, "q_lateral_speed": 0.0, "q_yaw_rate": 1.0,
+    "q_speed": 1.0e4, "q_lateral_speed": 0.0, "q_yaw_rate": 1.0,
     "terminal": 5.0,
     "r_input": 1e-3, "r_rate": 0.05,
-    "corridor": 0.0,
+    "trust": 1.0, "sqp_iterations": 3, "sqp_tol": 0.1, "corridor": 0.0,
     "max_iter": 4000, "eps": 1e-5,
 }
 
@@ -38,7 +41,7 @@ PP_KEYS = {
     "lookahead": (1e-3, 100.0, False),  # m: distance along the path to the goal point
 }
 
-PP_DEFAULTS = {"dt": 0.1, "lookahead": 0.12}
+PP_DEFAULTS = {"dt": 0.1, "lookahead": 0.05}
 
 
 def mpc_tuning(overrides: dict) -> dict:
