@@ -161,7 +161,7 @@ class Mpc:
         self._P_w = np.concatenate([2 * diag_w.ravel(), np.full((N - 1) * nu, -2 * t["r_rate"])])
         self._P_o = np.concatenate([2 * stage[:, None] * np.array([self._w_state.get(i, 0.0) for i in others])]).ravel()
         # initial values (convex, consistent); every period replaces them
-        a_init = np.concatenate([self._const_A, np.zeros(N if self.corridor > 0 else 0)])
+        a_init = np.concatenate([self._const_A, np.zeros(2 * N if self.corridor > 0 else 0)])
         self.A = sp.csc_matrix((a_init[self._perm_A], A.indices, A.indptr), shape=(m, n))
         p_init = np.concatenate([np.tile([1.0, 0.0, 1.0], N), self._P_o, self._P_w])
         self.P = sp.csc_matrix((p_init[self._perm_P], P.indices, P.indptr), shape=(n, n))

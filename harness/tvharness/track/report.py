@@ -146,7 +146,7 @@ def markdown(results, meta) -> str:
             m = r.metrics()
             if m["failures"]:
                 lines.append(f"**{r.label}: {m['qp_failures']} of {m['steps']} QPs not solved** (the controller fell "
-                             "back: 'previous plan' = the last plan's next input, 'hold' = the last input):")
+                             "back: 'previous plan' = the last plan's next input, 'feed-forward' = the path's steady-state inputs, before any plan):")
                 lines.append("")
                 for t, st, fb in m["failures"][:LIST_FAILURES]:
                     lines.append(f"- t = {t:.2f} s: {st} -> {fb}")
