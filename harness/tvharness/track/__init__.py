@@ -58,7 +58,8 @@ def _overrides(text, what, keys) -> dict:
     from ..linearize import parse_assignments
     from ..paths import _tuning
     vals = parse_assignments(text, what)
-    return _tuning(what, {"t": vals}, "t", keys) if vals else {}
+    key = what.lstrip("-").replace("pp", "pure_pursuit")
+    return _tuning(what, {key: vals}, key, keys) if vals else {}
 
 
 def track(specs, fmu, controllers=("mpc", "pp"), params=None, mpc_over=None, pp_over=None,

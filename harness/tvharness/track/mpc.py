@@ -81,7 +81,7 @@ class Mpc:
         self.prob = osqp.OSQP()
         self.prob.setup(self.P, np.zeros(self.n), self.A, self.l, self.u, verbose=False,
                         eps_abs=tuning["eps"], eps_rel=tuning["eps"], max_iter=int(tuning["max_iter"]),
-                        polish=False, warm_starting=True, check_termination=10,
+                        polishing=False, warm_starting=True, check_termination=10,
                         eps_prim_inf=1e-6, eps_dual_inf=1e-6)
         self.reset(None, None)
 
