@@ -12,10 +12,10 @@ FEEDTHROUGH := dist/Feedthrough.fmu
 OUT     := out
 RUST_SOURCES := Cargo.toml Cargo.lock $(shell find fmu fmi2 fmi2-description feedthrough modelDescription tools -name '*.rs' -o -name Cargo.toml -o -name '*.html')
 
-.PHONY: all fmu venv manoeuvres report borealtc experiments test sysdeps test-rust test-python sanitize conformance-long bench clean fmi-sim
+.PHONY: all fmu venv manoeuvres report borealtc track experiments test sysdeps test-rust test-python sanitize conformance-long bench clean fmi-sim
 .PHONY: fmu-win64 win64-toolchain win64-sysdeps test-win64 FORCE
 
-all: fmu venv manoeuvres report borealtc
+all: fmu venv manoeuvres report borealtc track
 
 # --- the FMU ---------------------------------------------------------------
 # The packager builds the release cdylib and zips it with the generated
@@ -81,6 +81,14 @@ borealtc: $(FMU) venv
 	@if [ -d "$(BOREALTC)/ASPHALT" ]; then \
 	  $(PY) -m tvharness borealtc --data $(BOREALTC) --fmu $(FMU) --out $(OUT)/borealtc; \
 	else echo "borealtc: no data at $(BOREALTC), skipped"; fi
+
+# Path tracking (docs/track.md): the LTV MPC (Model Exchange derivatives, OSQP) against pure
+# pursuit on the four shipped paths, plant = the Co-Simulation FMU (about 10-20 s); and the
+# linearisation at a steady turn (out/linearize).
+TRACK_PATHS := paths/line_offset.toml paths/circle.toml paths/lane_change.toml paths/figure_eight.toml
+track: $(FMU) venv
+	$(PY) -m tvharness track $(TRACK_PATHS) --fmu $(FMU) --out $(OUT)/track
+	$(PY) -m tvharness linearize --fmu $(FMU) --steady omega_L=4,omega_R=3 --dt 0.1 --out $(OUT)/linearize > /dev/null
 
 # Re-generate the shipped synthetic experiments (deterministic, seeded).
 experiments: $(FMU) venv

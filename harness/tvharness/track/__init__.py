@@ -153,7 +153,7 @@ def run(args) -> int:
         print(f"{name}:")
         for r in runs:
             m = r.metrics()
-            print(f"  {r.label:16s} lateral RMSE {m['rmse_lateral'] * 1e3:7.2f} mm, max {m['max_lateral'] * 1e3:7.2f} mm, "
+            print(f"  {r.label:16s} lateral RMSE {m['rmse_lateral'] * 1e3:7.3g} mm, max {m['max_lateral'] * 1e3:7.3g} mm, "
                   f"solve {m['solve_ms_median']:.2f} ms (median), finished: {'yes' if m['finished'] else 'no'}")
     for t, v, lim, ok in report.targets(results):
         print(f"target: {t}: {v:.3g} (limit {lim:g}) {'met' if ok else 'NOT met'}")

@@ -60,6 +60,8 @@ class Run:
             "qp_failures": len(failed), "qp_inaccurate": inaccurate,
             "failures": failed,
             "qp_iter_median": float(np.median([i["iter"] for i in self.info])),
+            "sqp_mean": float(np.mean([i.get("sqp", 0) for i in self.info])),
+            "linearised_along_prediction": float(np.mean([bool(i.get("batched")) for i in self.info])),
         }
 
 

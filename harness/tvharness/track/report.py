@@ -31,7 +31,7 @@ def plot_path(file, path, runs) -> None:
         c = COLORS.get(r.controller, None)
         m = r.metrics()
         ax.plot(r.y[:, 0], r.y[:, 1], "-", color=c, lw=1.3,
-                label=f"{r.label}: RMSE {m['rmse_lateral'] * 1e3:.2f} mm, max {m['max_lateral'] * 1e3:.2f} mm")
+                label=f"{r.label}: RMSE {m['rmse_lateral'] * 1e3:.3g} mm, max {m['max_lateral'] * 1e3:.3g} mm")
         for i, (t, xy) in enumerate(r.preds):
             ax.plot(xy[:, 0], xy[:, 1], ".", color=c, ms=2.5, alpha=0.8,
                     label="MPC predictions (every 2 s)" if i == 0 else None)
@@ -69,30 +69,32 @@ def write_csv(file, run) -> None:
     with open(file, "w", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(["t", "X", "Y", "psi", "vx", "vy", "yaw_rate", "omega_L", "omega_R", "s", "lateral_error",
-                    "t_solve_ms", "t_lin_ms", "t_disc_ms", "t_build_ms", "t_qp_ms", "t_plant_ms", "qp_status",
-                    "qp_iter", "fallback"])
+                    "t_solve_ms", "t_ref_ms", "t_lin_ms", "t_disc_ms", "t_build_ms", "t_qp_ms", "t_plant_ms",
+                    "qp_status", "qp_iter", "sqp_iterations", "linearised_along", "fallback"])
         for k in range(len(run.t)):
             i = run.info[k]
             w.writerow([f"{run.t[k]:.6g}"] + [f"{v:.9g}" for v in run.y[k]] + [f"{v:.9g}" for v in run.w[k]]
                        + [f"{run.s[k]:.9g}", f"{run.e[k]:.9g}"]
-                       + [f"{i[n] * 1e3:.4f}" for n in ("t_total", "t_lin", "t_disc", "t_build", "t_qp")]
-                       + [f"{run.t_plant[k] * 1e3:.4f}", i["status"], i["iter"], i["fallback"]])
+                       + [f"{i[n] * 1e3:.4f}" for n in ("t_total", "t_ref", "t_lin", "t_disc", "t_build", "t_qp")]
+                       + [f"{run.t_plant[k] * 1e3:.4f}", i["status"], i["iter"], i.get("sqp", 0),
+                          ("prediction" if i.get("batched") else "rollout") if "sqp" in i else "",
+                          i["fallback"]])
 
 
 def _row(m) -> list:
     sp = m["split_ms_median"]
-    solve = (f"{m['solve_ms_median']:.2f} ({sp['t_lin']:.2f} / {sp['t_disc']:.2f} / "
+    solve = (f"{m['solve_ms_median']:.2f} ({sp['t_ref']:.2f} / {sp['t_lin']:.2f} / {sp['t_disc']:.2f} / "
              f"{sp['t_build']:.2f} / {sp['t_qp']:.2f}); p95 {m['solve_ms_p95']:.2f}, max {m['solve_ms_max']:.2f}"
              if m["controller"] == "mpc" else f"{m['solve_ms_median']:.3f}")
-    return [m["label"], "yes" if m["finished"] else f"no ({m['progress']:.0%})", f"{m['rmse_lateral'] * 1e3:.2f}",
-            f"{m['max_lateral'] * 1e3:.2f}", f"{m['effort_rms']:.3f}", f"{m['steer_rms']:.3f}",
+    return [m["label"], "yes" if m["finished"] else f"no ({m['progress']:.0%})", f"{m['rmse_lateral'] * 1e3:.3g}",
+            f"{m['max_lateral'] * 1e3:.3g}", f"{m['effort_rms']:.3f}", f"{m['steer_rms']:.3f}",
             f"{m['rate_rms']:.3f}", solve, f"{m['plant_ms_median']:.3f}",
             f"{m['qp_failures']}" + (f" ({m['qp_inaccurate']} inaccurate)" if m["qp_inaccurate"] else "")]
 
 
 HEAD = ["controller", "finished", "lateral RMSE [mm]", "max lateral [mm]", "RMS omega [rad/s]",
         "RMS omega_R - omega_L [rad/s]", "RMS rate [rad/s^2]",
-        "solve per step, median [ms] (linearise / discretise / build / QP)", "plant step, median [ms]",
+        "solve per step, median [ms] (reference / linearise: FMU calls / discretise / build / QP)", "plant step, median [ms]",
         "QPs not solved"]
 
 
@@ -127,7 +129,8 @@ def markdown(results, meta) -> str:
              f"{meta['horizon']} steps; solver OSQP {meta['osqp']}. Tuning: docs/track.md. Solve time: the "
              "controller's wall time per period (for the MPC: reference + linearisation along the nominal "
              "trajectory through the FMU's Model Exchange directional derivatives + zero-order-hold "
-             "discretisation + building the QP + OSQP's update and solve); the plant step is separate.", ""]
+             "discretisation + building the QP + OSQP's update and solve, per SQP iteration); the medians of the "
+             "parts need not add up to the median of the total; the plant step is separate.", ""]
     tg = targets(results)
     if tg:
         lines += ["## Targets", "", "| target | value | limit | met |", "|---|---|---|---|"]
