@@ -176,6 +176,7 @@ def test_command_at_a_point_and_at_a_steady_state(fmu, tmp_path, capsys):
     (["--at", "u=0.1", "--dt", "nan"], "the sample time must be"),
     (["--at", "u=0.1", "--param", "m=-1"], "m = -1 is outside its declared range"),
     (["--at", "u=0.1", "--param", "nosuch=1"], "no parameter 'nosuch'"),
+    (["--at", "u=0.1", "--param", "traction_law=1"], "refused to initialise in Model Exchange"),
 ])
 def test_bad_input_is_a_message_and_exit_2(fmu, tmp_path, capsys, args, message):
     assert cli.main(["linearize", "--fmu", fmu, "--out", str(tmp_path / "o")] + args) == 2

@@ -235,6 +235,8 @@ def test_an_infeasible_mpc_problem_is_reported_per_step_and_exits_2(fmu, tmp_pat
     (["--mpc", "nosuch=1"], "[mpc] has no key 'nosuch'"),
     (["--pp", "lookahead=-1"], "'lookahead' = -1.0 is outside"),
     (["--param", "m=-1"], "m = -1 is outside its declared range"),
+    (["--param", "m=-1", "--controllers", "pp"], "--param: m = -1 is outside its declared range"),
+    (["--param", "traction_law=1"], "refused to initialise in Model Exchange"),
 ])
 def test_bad_options_exit_2(fmu, tmp_path, capsys, args, message):
     p = PATHS / "circle.toml"

@@ -210,10 +210,14 @@ class MeModel:
         if self._log_cats is not None:
             f["fmi2SetDebugLogging"](c, 1, len(self._log_cats), self._log_cats)
         self._check("fmi2SetupExperiment", f["fmi2SetupExperiment"](c, 0, 0.0, 0.0, 0, 0.0))
-        self._set_params(self.params)
-        self._check("fmi2EnterInitializationMode", f["fmi2EnterInitializationMode"](c))
-        self._check("fmi2ExitInitializationMode", f["fmi2ExitInitializationMode"](c))
-        self._event_iteration()
+        try:
+            self._set_params(self.params)
+            self._check("fmi2EnterInitializationMode", f["fmi2EnterInitializationMode"](c))
+            self._check("fmi2ExitInitializationMode", f["fmi2ExitInitializationMode"](c))
+            self._event_iteration()
+        except FmuError as e:  # the FMU refuses these parameters in Model Exchange
+            raise InputError(f"the FMU refused to initialise in Model Exchange with "
+                             f"{self.params or 'its start values'}: {e}") from None
         self._in_ct = True
 
     def _set_params(self, params):

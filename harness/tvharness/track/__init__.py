@@ -15,7 +15,6 @@ command exits 2).
 """
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
@@ -92,6 +91,11 @@ def track(specs, fmu, controllers=("mpc", "pp"), params=None, mpc_over=None, pp_
         raise InputError(f"--fmu {fmu}: {e} (the plant is the Co-Simulation interface)") from None
     if "mpc" in controllers:
         describe_me(fmu)
+    from .. import variables as tv
+    try:
+        params = tv.check_parameters(fp, params)
+    except ValueError as e:
+        raise InputError(f"--param: {e}") from None
     results = {}
     model = MeModel(fmu, params) if "mpc" in controllers else None
     try:
@@ -132,8 +136,8 @@ def run(args) -> int:
     params = parse_params(args.param)
     mpc_over = _overrides(args.mpc, "--mpc", MPC_KEYS)
     pp_over = _overrides(args.pp, "--pp", PP_KEYS)
-    from .. import report as _r
-    _r.check_out(args.out, "track", inputs=list(args.paths) + [args.fmu])
+    from ..report import check_out
+    check_out(args.out, "track", inputs=list(args.paths) + [args.fmu])
     results = track(args.paths, args.fmu, controllers, params, mpc_over, pp_over,
                     progress=lambda m: print(m, file=sys.stderr, flush=True))
     first = next(iter(results.values()))

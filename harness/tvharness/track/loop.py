@@ -35,6 +35,7 @@ class Run:
     finished: bool
     length: float
     preds: list = field(default_factory=list)
+    tuning: dict = field(default_factory=dict)
 
     def metrics(self) -> dict:
         e = self.e

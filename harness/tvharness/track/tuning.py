@@ -3,8 +3,6 @@
 and how it was chosen."""
 from __future__ import annotations
 
-import math
-
 #: key -> (lower bound, upper bound, integer?)
 MPC_KEYS = {
     "dt": (1e-3, 1.0, False),          # control period (s): one plant doStep, one QP
@@ -54,8 +52,3 @@ def pp_tuning(overrides: dict) -> dict:
     t = dict(PP_DEFAULTS)
     t.update(overrides or {})
     return t
-
-
-def check_sample_time(where: str, dt: float, horizon: int | None = None) -> None:
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"{where}: dt must be > 0")
