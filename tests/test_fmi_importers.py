@@ -1,5 +1,5 @@
 """The built FMU in two importers: fmpy's simulate_fmu (results independent of
-the communication step, MODEL.md: within 1e-5 m over 10 s) and libcosim
+the communication step, docs/model.md: within 1e-5 m over 10 s) and libcosim
 (libcosimpy, through the FMI Library), which must agree with fmpy to 1e-12."""
 
 import numpy as np

@@ -3,7 +3,7 @@
 //! long standstills), through the model's own API (the `Model`/`CoSimulation` traits), so the physics
 //! is tested without the FMI layer in between.
 //!
-//! Bounds, from the physics of MODEL.md:
+//! Bounds, from the physics of docs/model.md:
 //! - Every force on the body is either a tractive force F_Tk, which has the
 //!   sign of (r·ω_k − v_k) and so pushes the track ground speed v_k towards
 //!   the sprocket speed r·ω_k, or a friction that opposes motion (the stiction

@@ -1,6 +1,6 @@
 //! Lateral law 1 (shear stress developing with the lateral shear
-//! displacement, docs/model.md eqs 18–23): no yaw dead zone, and the
-//! numerics contract of MODEL.md "Numerics" (converged default solver,
+//! displacement, docs/model.md eqs (18)–(23)): no yaw dead zone, and the
+//! numerics contract of docs/model.md "Numerics" (converged default solver,
 //! communication-step independence, rest stays rest, no chatter, mirror
 //! symmetry) against a fine-step reference.
 //!

@@ -1,4 +1,4 @@
-//! Solver and physics checks on whole runs (MODEL.md "Numerics" and "Checks
+//! Solver and physics checks on whole runs (docs/model.md "Numerics" and "Checks
 //! that follow from the physics").
 //!
 //! Reference for "converged": the default solver at rtol = 1e-10, atol =

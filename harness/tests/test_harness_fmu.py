@@ -22,7 +22,7 @@ def test_runner_paper_forward_and_reuse(fmu_path):
         b = r.simulate(t, np.full_like(t, 4.0), np.full_like(t, 2.0))
         c = r.simulate(t, np.full_like(t, 4.0), np.full_like(t, 4.0))  # after fmi2Reset
     np.testing.assert_array_equal(a["time"], t)
-    assert 0.95 < a["X"][-1] < 1.03 and np.all(a["Y"] == 0.0)  # MODEL.md: X(10 s) ~ 0.99 m
+    assert 0.95 < a["X"][-1] < 1.03 and np.all(a["Y"] == 0.0)  # docs/model.md: X(10 s) ~ 0.99 m
     assert b["psi"][-1] < 0  # 4/2 turns right
     for k in a.dtype.names:
         np.testing.assert_array_equal(a[k], c[k])
@@ -44,7 +44,7 @@ def test_fmu_agrees_with_the_independent_python_model(fmu_path):
     w = (np.full_like(t, 4.0), np.full_like(t, 2.0))
     a = simulate(fmu_path, t, *w, outputs=["X", "Y", "psi"], params={"lateral_law": 0})  # refmodel: law 0
     b = refmodel.simulate(t, *w, outputs=["X", "Y", "psi"])
-    # both give the converged solution of MODEL.md's ODE (measured: 5.5e-8 m apart)
+    # both give the converged solution of docs/model.md's ODE (measured: 5.5e-8 m apart)
     assert np.hypot(a["X"] - b["X"], a["Y"] - b["Y"]).max() < 1e-4
     assert np.abs(a["psi"] - b["psi"]).max() < 1e-4
 

@@ -145,7 +145,7 @@ def test_a_failed_call_is_an_fmu_error_with_the_fmus_message(runner):
     assert err.function == "fmi2ExitInitializationMode" and err.status == 3
     assert any("F_max" in m for m in err.log)
     assert str(err).startswith("fmi2ExitInitializationMode returned fmi2Error; the FMU logged: ")
-    assert "F_max (eq 5)" in str(err)
+    assert "F_max (eq (5))" in str(err)
     # the instance carries on: the next run is reset and fine, its log empty
     assert runner.final(Plan.constant(4.0, 2.0, 1.0))["X"] > 0
     assert not runner.log

@@ -329,7 +329,7 @@ def test_an_unknown_or_mistyped_parameter_is_refused_before_any_case_runs(tmp_pa
 
 
 def test_error_rows_carry_the_fmus_message_and_a_retry_replaces_them(tmp_path, fmu, cli):
-    """c = 0 with phi = 0 is within each declared range, but F_max (eq 5) = 0: the FMU refuses
+    """c = 0 with phi = 0 is within each declared range, but F_max (eq (5)) = 0: the FMU refuses
     at initialisation. The row holds what the FMU logged; the exit code is 1 with the count."""
     spec_file = write_spec(tmp_path, "[sweep]\nduration = 1.0\n[parameters]\nc = 0.0\nphi = [0.0, 0.2]\n")
     out = tmp_path / "e.csv"

@@ -29,7 +29,7 @@ fmi_enum! {
     /// Lateral resistance (`lateral_law`, docs/model.md).
     pub enum LateralLaw {
         /// The paper's Coulomb lateral resistance with the stiction rule of
-        /// eq (16) on v and r (eqs 10–13): reproduces the paper; a yaw dead zone.
+        /// eq (16) on v and r (eqs (10)–(13)): reproduces the paper; a yaw dead zone.
         Coulomb = 0,
         /// Shear stress developing with the lateral shear displacement of each
         /// contact point (Wong & Chiang 2001), eqs (18)–(23): no stiction on v
@@ -162,10 +162,10 @@ declare_variables! {
     /// Model and solver options.
     options: pub struct Options(parameter, fixed, exact) {
         v_eps: f64 = 0.01 => "v_eps" @ V_EPS = 116,
-            "Speed band standing for zero in the slip denominator (eq 6) and the stiction rule (eq 16)",
+            "Speed band standing for zero in the slip denominator (eq (6)) and the stiction rule (eq (16))",
             unit "m/s", min 1e-9, max 1.0;
         r_eps: f64 = 0.01 => "r_eps" @ R_EPS = 117,
-            "Yaw-rate band standing for zero in the stiction rule of eq (3) (eq 16)",
+            "Yaw-rate band standing for zero in the stiction rule of eq (3) (eq (16))",
             unit "rad/s", min 1e-9, max 1.0;
         h: f64 = 0.001 => "h" @ H = 118,
             "Fixed step of solver 0 (the paper's ode3)", unit "s", min 1e-7, max 1.0;

@@ -175,10 +175,10 @@ pub fn index_html() -> String {
     let _ = write!(
         w,
         "<p>A planar dynamic model of a small tracked vehicle driven by two sprockets: body-frame \
-         longitudinal, lateral and yaw dynamics (eqs 1&ndash;3), track slip (eq 6), soil shear traction \
-         after Janosi&ndash;Hanamoto (eqs 4&ndash;5), rolling resistance (eq 9), lateral soil resistance \
-         with the shift <i>d<sub>s</sub></i> of the instantaneous centre of rotation (eqs 10&ndash;13), \
-         stiction (eq 16) and the global kinematics (eqs 14&ndash;15). Inputs are the two sprocket speeds; \
+         longitudinal, lateral and yaw dynamics (eqs (1)&ndash;(3)), track slip (eq (6)), soil shear traction \
+         after Janosi&ndash;Hanamoto (eqs (4)&ndash;(5)), rolling resistance (eq (9)), lateral soil resistance \
+         with the shift <i>d<sub>s</sub></i> of the instantaneous centre of rotation (eqs (10)&ndash;(13)), \
+         stiction (eq (16)) and the global kinematics (eqs (14)&ndash;(15)). Inputs are the two sprocket speeds; \
          outputs are the pose, body velocities and accelerations, slips, tractive forces and \
          <i>d<sub>s</sub></i>.</p>\n\
          <p><b>Reference.</b> Ruslan, Ani Sirafudin, Amer, Hudha et al., \
@@ -226,23 +226,23 @@ pub fn index_html() -> String {
         w,
         "<h2>How the printed equations are read</h2>\n\
          <p>Several equations cannot be implemented exactly as printed. The FMU follows one reading of each:</p>\n<ul>\n\
-         <li><b>Slip (eq 6)</b>: sign fixed so that driving is positive, and the denominator made safe for \
+         <li><b>Slip (eq (6))</b>: sign fixed so that driving is positive, and the denominator made safe for \
          a stopped track: <i>i</i> = (<i>r</i>&omega; &minus; <i>v</i>) / max(|<i>r</i>&omega;|, |<i>v</i>|, \
-         <code>v_eps</code>), with track speeds <i>v</i><sub>L,R</sub> = <i>u</i> &#8723; <i>b r</i> (eqs 7&ndash;8). \
+         <code>v_eps</code>), with track speeds <i>v</i><sub>L,R</sub> = <i>u</i> &#8723; <i>b r</i> (eqs (7)&ndash;(8)). \
          As printed, the sign makes the vehicle run away and a stopped track divides by zero.</li>\n\
-         <li><b>Maximum traction (eq 5)</b>: <i>F</i><sub>max</sub> = <i>A</i>(<i>c</i> + <i>p</i> tan &phi;), \
+         <li><b>Maximum traction (eq (5))</b>: <i>F</i><sub>max</sub> = <i>A</i>(<i>c</i> + <i>p</i> tan &phi;), \
          <i>p</i> = <i>m g</i>/<i>A</i>, per track: tan &phi; of the soil friction angle, where the paper \
          prints tan &psi;.</li>\n\
-         <li><b>Traction law (eq 4)</b>: Janosi&ndash;Hanamoto with contact length <i>L</i> = 2<i>l</i> by \
+         <li><b>Traction law (eq (4))</b>: Janosi&ndash;Hanamoto with contact length <i>L</i> = 2<i>l</i> by \
          default; the printed form is available as <code>traction_law</code> = 1.</li>\n\
-         <li><b>Stiction (eq 16)</b>: for each of <i>u</i>, <i>v</i>, <i>r</i> a band |<i>w</i>| &lt; \
+         <li><b>Stiction (eq (16))</b>: for each of <i>u</i>, <i>v</i>, <i>r</i> a band |<i>w</i>| &lt; \
          &epsilon; stands for <i>w</i> = 0. Inside it, if the applied force cannot overcome the friction \
          capacity, the friction is &minus;<i>f w</i>/&epsilon;: a stopped vehicle comes exactly to rest \
          instead of creeping; otherwise the vehicle breaks away.</li>\n\
-         <li><b>Yaw moment (eq 3)</b>: the resisting moment <i>M</i><sub>r</sub> = 2 <i>f</i><sub>y</sub>\
+         <li><b>Yaw moment (eq (3))</b>: the resisting moment <i>M</i><sub>r</sub> = 2 <i>f</i><sub>y</sub>\
          (<i>l</i>&sup2; &minus; <i>d</i><sub>s</sub>&sup2;) always opposes the rotation (the paper gives \
          it no sign); rolling resistance cancels in yaw.</li>\n\
-         <li><b>Lateral force (eqs 10&ndash;13)</b>: <i>f</i><sub>y</sub> = &mu;<sub>y</sub> <i>m g</i>/(2<i>l</i>); \
+         <li><b>Lateral force (eqs (10)&ndash;(13))</b>: <i>f</i><sub>y</sub> = &mu;<sub>y</sub> <i>m g</i>/(2<i>l</i>); \
          the soil resists the body-frame lateral force &minus;<i>m u r</i>, and <i>d</i><sub>s</sub> = \
          <i>F</i><sub>y</sub>/(4 <i>f</i><sub>y</sub>) reaches &plusmn;<i>l</i> when the vehicle skids.</li>\n</ul>\n\
          <h2>Table 1 quirks, kept as printed</h2>\n<ul>\n\

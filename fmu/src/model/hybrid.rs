@@ -2,7 +2,7 @@
 //!
 //! A Model Exchange importer integrates the right-hand side with its own
 //! solver and needs it smooth between events. The switching elements of the
-//! model are the three stiction rules of eq (16) on `u`, `v`, `r` (MODEL.md
+//! model are the three stiction rules of eq (16) on `u`, `v`, `r` (docs/model.md
 //! step 6): their cases jump in value (sliding `F − f sign(w)` versus
 //! sticking `−f w/eps` at the band edge). Their discrete modes are
 //! [`Modes`]: for each velocity the case and the sign it uses (lateral law 1

@@ -1,5 +1,5 @@
 //! Lateral law 1: lateral shear stress developing with the lateral shear
-//! displacement along each track (docs/model.md eqs 18–23; not the paper's).
+//! displacement along each track (docs/model.md eqs (18)–(23); not the paper's).
 //!
 //! After the skid-steering theory of Wong & Chiang (2001, "A general theory
 //! for skid steering of tracked vehicles on firm ground", Proc. IMechE Part
@@ -9,14 +9,14 @@
 //! at the track speed `|r ω|` relative to the hull. Its lateral sliding
 //! velocity at body position `x` is `V(x) = v + r_z x` (`r_z` the yaw rate),
 //! and its lateral shear displacement is the time integral of `V` since it
-//! entered (eq 18). The shear stress opposes the sliding velocity and its
-//! magnitude develops with the displacement (eq 19): per unit length of one
+//! entered (eq (18)). The shear stress opposes the sliding velocity and its
+//! magnitude develops with the displacement (eq (19)): per unit length of one
 //! track `q(x) = −f_y sign(V(x)) min(|j(x)|/K_y, 1)` (elastic–perfectly
 //! plastic, the same initial slope `f_y/K_y` and the same limit `f_y` as
 //! Janosi–Hanamoto's `1 − e^{−j/K}`, and integrable in closed form). Lateral
-//! force and moment about the centre of gravity: eqs 20–21; near a stopped
+//! force and moment about the centre of gravity: eqs (20)–(21); near a stopped
 //! track (`|r ω| < v_eps`) the traversal speed is floored at `v_eps` and the
-//! front- and rear-entry laws are blended linearly in `r ω` (eq 22), which
+//! front- and rear-entry laws are blended linearly in `r ω` (eq (22)), which
 //! makes the law continuous through `ω = 0`.
 //!
 //! Integration (exact): along the distance travelled `s ∈ [0, 2l]` since
@@ -40,14 +40,14 @@ const MAX_BREAKS: usize = 6;
 
 /// Lateral force and yaw moment (about the CG, positive counter-clockwise)
 /// of one track with surface speed `rho = r ω` relative to the hull, lateral
-/// velocity `v` and yaw rate `r` of the vehicle (eqs 20–22).
+/// velocity `v` and yaw rate `r` of the vehicle (eqs (20)–(22)).
 #[inline]
 pub fn track<D: Scalar>(c: &Consts, v: D, r: D, rho: D) -> (D, D) {
     let (sf, sm) = if rho.re().abs() >= c.v_eps {
         let inv = (abs_g(rho) * c.k_y).recip();
         one_direction(c.l, inv, v, r, rho.re() > 0.0)
     } else {
-        // Eq 22: |r ω| < v_eps, traversal speed v_eps, both entries blended.
+        // Eq (22): |r ω| < v_eps, traversal speed v_eps, both entries blended.
         let inv: D = cst(1.0 / (c.v_eps * c.k_y));
         let w_f = (rho + c.v_eps) * (0.5 / c.v_eps);
         let w_r = cst::<D>(1.0) - w_f;
@@ -64,7 +64,7 @@ pub fn track<D: Scalar>(c: &Consts, v: D, r: D, rho: D) -> (D, D) {
 #[inline]
 fn one_direction<D: Scalar>(l: f64, inv: D, v: D, r: D, front: bool) -> (D, D) {
     let rl = r * l;
-    // V(s) = ve + kappa s (eq 18's integrand along the travelled distance).
+    // V(s) = ve + kappa s (eq (18)'s integrand along the travelled distance).
     let (ve, kappa) = if front { (v + rl, -r) } else { (v - rl, r) };
     let a = ve * inv;
     let b = kappa * inv * 0.5;
@@ -167,7 +167,7 @@ mod tests {
         )
     }
 
-    /// Midpoint rule on a fine grid of the stress of eq 19 (independent of
+    /// Midpoint rule on a fine grid of the stress of eq (19) (independent of
     /// the piecewise integration).
     fn brute(c: &Consts, v: f64, r: f64, rho: f64) -> (f64, f64) {
         // Split only at the sliding zero -v/r (where the stress jumps); the
@@ -186,7 +186,7 @@ mod tests {
                 for k in 0..n {
                     let x = e[0] + (k as f64 + 0.5) * dx;
                     let vel = v + r * (0.5 * (e[0] + e[1]));
-                    // displacement since entry (eq 18)
+                    // displacement since entry (eq (18))
                     let j = if front {
                         (v * (c.l - x) + r * (c.l * c.l - x * x) / 2.0) / rh
                     } else {

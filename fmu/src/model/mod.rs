@@ -3,7 +3,7 @@
 //!
 //! - [`params`]: parameters, options, inputs and outputs, generated from the
 //!   declaration in the crate `model_description` (Table 1 start values);
-//! - [`rhs`]: the right-hand side, eqs 1–16 as docs/model.md reads them;
+//! - [`rhs`]: the right-hand side, eqs (1)–(16) as docs/model.md reads them;
 //! - [`solver`]: the paper's fixed-step ode3 and the default adaptive
 //!   L-stable Rosenbrock 2(3) (see its module doc for the choice and accuracy);
 //! - [`deriv`], [`hybrid`]: exact derivatives; the discrete modes and event
@@ -323,7 +323,7 @@ impl TrackedVehicle {
             && p.phi.tan() < 1e12)
         {
             return Err(ModelError::Error(format!(
-                "parameter phi = {} must be in [0, pi/2) so that tan(phi) (eq 5) is finite",
+                "parameter phi = {} must be in [0, pi/2) so that tan(phi) (eq (5)) is finite",
                 p.phi
             )));
         }
@@ -344,7 +344,7 @@ impl TrackedVehicle {
         // the experiment tolerance).
         p.check().and_then(|()| o.check()).map_err(|e| ModelError::Error(format!("parameter {e}")))?;
         let c = rhs::Consts::new(p, o);
-        for (name, v) in [("F_max (eq 5)", c.f_max), ("f_y (eq 10)", c.f_y)] {
+        for (name, v) in [("F_max (eq (5))", c.f_max), ("f_y (eq (10))", c.f_y)] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ModelError::Error(format!("derived {name} = {v} is not a finite positive number")));
             }

@@ -1,9 +1,9 @@
-//! Right-hand side of the tracked-vehicle model, MODEL.md "Right-hand side",
-//! steps 1–10 (paper eqs 1–16 with the contract's readings).
+//! Right-hand side of the tracked-vehicle model, docs/model.md "Right-hand side",
+//! steps 1–10 (paper eqs (1)–(16) with the contract's readings).
 //!
 //! State `[X, Y, psi, u, v, r]`. The velocity subsystem `(u, v, r)` does not
 //! depend on `X, Y, psi`; [`velocity_rhs`] evaluates it alone (the solvers use
-//! it for the 3×3 Jacobian), [`kinematics`] gives eqs 14–15.
+//! it for the 3×3 Jacobian), [`kinematics`] gives eqs (14)–(15).
 //!
 //! The right-hand side is written once, generic over a [`Scalar`] (`f64` or
 //! the forward-mode dual number [`Dual64`]): [`vel_core`] and [`eval_g`].
@@ -55,11 +55,11 @@ pub struct Consts {
     pub l: f64,
     pub m: f64,
     pub i_z: f64,
-    /// Maximum traction per track, eq 5: `A (c + p tan φ)`, `p = m g / A`.
+    /// Maximum traction per track, eq (5): `A (c + p tan φ)`, `p = m g / A`.
     pub f_max: f64,
-    /// Rolling resistance of both tracks, eq 9: `2 R = mu_x m g`.
+    /// Rolling resistance of both tracks, eq (9): `2 R = mu_x m g`.
     pub r_roll2: f64,
-    /// Lateral resistance per unit length, eq 10: `f_y = mu_y m g / (2 l)`.
+    /// Lateral resistance per unit length, eq (10): `f_y = mu_y m g / (2 l)`.
     pub f_y: f64,
     /// Lateral capacity `F_cap = 4 f_y l`.
     pub f_cap: f64,
@@ -182,7 +182,7 @@ pub fn jh_series(x: f64) -> f64 {
     x * acc
 }
 
-/// Shear factor `s(|i|)` of eq 4, `a = |i| ≥ 0`, `s(0) = 0`.
+/// Shear factor `s(|i|)` of eq (4), `a = |i| ≥ 0`, `s(0) = 0`.
 /// - law 0 (Janosi–Hanamoto, `L = 2l`): `s = 1 − K/(iL) (1 − e^{−iL/K})`;
 /// - law 1 (as printed): `s = 1 − (K/l)/i · (1 − e^{−i})` (jumps to `1 − K/l` at 0+).
 #[inline]
@@ -199,7 +199,7 @@ pub fn shear_factor(law: TractionLaw, coef: f64, a: f64) -> f64 {
     }
 }
 
-/// Slip of eq 6 (sign fixed, safe denominator):
+/// Slip of eq (6) (sign fixed, safe denominator):
 /// `i = (r ω − v_k) / max(|r ω|, |v_k|, v_eps)`.
 #[inline]
 pub fn slip(r: f64, omega: f64, v_track: f64, v_eps: f64) -> f64 {
@@ -207,7 +207,7 @@ pub fn slip(r: f64, omega: f64, v_track: f64, v_eps: f64) -> f64 {
     (rw - v_track) / rw.abs().max(v_track.abs()).max(v_eps)
 }
 
-/// Which case of the stiction rule (eq 16, MODEL.md step 6) applies.
+/// Which case of the stiction rule (eq (16), docs/model.md step 6) applies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Mode {
     /// `|w| ≥ eps`: `G = F − f sign(w)`.
@@ -242,7 +242,7 @@ impl Regime {
     }
 }
 
-/// Stiction rule (eq 16 as MODEL.md step 6): net generalised force on body
+/// Stiction rule (eq (16) as docs/model.md step 6): net generalised force on body
 /// velocity `w` with applied force `f_app` and friction capacity `cap`.
 #[inline]
 pub fn stiction(f_app: f64, cap: f64, w: f64, eps: f64) -> (f64, Mode) {
@@ -405,7 +405,7 @@ pub struct VelG<D> {
     pub stiction_forces: [(D, D); 3],
 }
 
-/// The velocity subsystem (MODEL.md steps 1–9; lateral law 1: eqs 18–23 of
+/// The velocity subsystem (docs/model.md steps 1–9; lateral law 1: eqs (18)–(23) of
 /// docs/model.md), generic over the scalar. `frozen`: stiction cases to use
 /// instead of choosing them (Model Exchange between events).
 ///
@@ -421,22 +421,22 @@ pub fn vel_core<D: Scalar>(
     frozen: Option<&[Regime; 3]>,
 ) -> VelG<D> {
     let fz = |k: usize| frozen.map(|f| f[k]);
-    // Eqs 7–8: track ground speeds.
+    // Eqs (7)–(8): track ground speeds.
     let v_l = u - r * c.b;
     let v_r = u + r * c.b;
-    // Eq 6: slips.
+    // Eq (6): slips.
     let i_l = slip_g(c.r, omega[0], v_l, c.v_eps);
     let i_r = slip_g(c.r, omega[1], v_r, c.v_eps);
-    // Eqs 4–5: tractive forces.
+    // Eqs (4)–(5): tractive forces.
     let f_tl = traction_g(c, i_l);
     let f_tr = traction_g(c, i_r);
-    // Eqs 1, 9, 16: longitudinal.
+    // Eqs (1), (9), (16): longitudinal.
     let f_t = f_tl + f_tr;
     let cap_u: D = cst(c.r_roll2);
     let (f_x, reg_u) = stiction_g(f_t, cap_u, u, c.v_eps, c.inv_v_eps, fz(0));
     let (f_y, m_z, reg_v, reg_r, st_v, st_r) = match c.lateral {
         LateralLaw::Coulomb => {
-            // Eqs 2, 10–13, 16: lateral; the body frame feels −m u r with coupling on.
+            // Eqs (2), (10)–(13), (16): lateral; the body frame feels −m u r with coupling on.
             let f_app = if c.coupling {
                 u * (-c.m) * r
             } else {
@@ -445,8 +445,8 @@ pub fn vel_core<D: Scalar>(
             let cap_v: D = cst(c.f_cap);
             let (g_y, reg_v) = stiction_g(f_app, cap_v, v, c.v_eps, c.inv_v_eps, fz(1));
             let f_y = g_y - f_app;
-            let d_s = f_y * c.inv_4fy; // eq 13
-                                       // Eq 3: yaw, resisting moment M_r = 2 f_y (l² − d_s²) opposing rotation.
+            let d_s = f_y * c.inv_4fy; // eq (13)
+                                       // Eq (3): yaw, resisting moment M_r = 2 f_y (l² − d_s²) opposing rotation.
             let m_r_raw = (cst::<D>(c.l * c.l) - d_s * d_s) * (2.0 * c.f_y);
             let m_r = if m_r_raw.re() >= 0.0 {
                 m_r_raw
@@ -458,7 +458,7 @@ pub fn vel_core<D: Scalar>(
             (f_y, m_z, reg_v, reg_r, (f_app, cap_v), (f_z, m_r))
         }
         LateralLaw::ShearDisplacement => {
-            // Eqs 18–23: lateral force and moment of the shear stresses of
+            // Eqs (18)–(23): lateral force and moment of the shear stresses of
             // both tracks, no stiction.
             let (fl, ml) = lateral::track(c, v, r, omega[0] * c.r);
             let (fr, mr) = lateral::track(c, v, r, omega[1] * c.r);
@@ -638,23 +638,23 @@ fn vel_impl<const JAC: bool>(
     r: f64,
     omega: [f64; 2],
 ) -> (VelRhs, Jac3) {
-    // Eqs 7–8: track ground speeds.
+    // Eqs (7)–(8): track ground speeds.
     let v_l = u - c.b * r;
     let v_r = u + c.b * r;
-    // Eq 6: slips.
+    // Eq (6): slips.
     let i_l = slip(c.r, omega[0], v_l, c.v_eps);
     let i_r = slip(c.r, omega[1], v_r, c.v_eps);
-    // Eqs 4–5: tractive forces.
+    // Eqs (4)–(5): tractive forces.
     let f_tl = c.f_max * shear_factor(c.law, c.shear_coef, i_l.abs()) * sign(i_l);
     let f_tr = c.f_max * shear_factor(c.law, c.shear_coef, i_r.abs()) * sign(i_r);
-    // Eqs 1, 9, 16: longitudinal.
+    // Eqs (1), (9), (16): longitudinal.
     let (f_x, mode_u) = stiction_inv(f_tl + f_tr, c.r_roll2, u, c.v_eps, c.inv_v_eps);
-    // Eqs 2, 10–13, 16: lateral; the body frame feels −m u r with coupling on.
+    // Eqs (2), (10)–(13), (16): lateral; the body frame feels −m u r with coupling on.
     let f_app = if c.coupling { -c.m * u * r } else { 0.0 };
     let (g_y, mode_v) = stiction_inv(f_app, c.f_cap, v, c.v_eps, c.inv_v_eps);
     let f_y = g_y - f_app;
-    let d_s = f_y * c.inv_4fy; // eq 13
-                               // Eq 3: yaw, resisting moment M_r = 2 f_y (l² − d_s²) opposing rotation.
+    let d_s = f_y * c.inv_4fy; // eq (13)
+                               // Eq (3): yaw, resisting moment M_r = 2 f_y (l² − d_s²) opposing rotation.
     let m_r_raw = 2.0 * c.f_y * (c.l * c.l - d_s * d_s);
     let m_r = m_r_raw.max(0.0);
     let f_z = c.b * (f_tr - f_tl);
@@ -731,8 +731,8 @@ fn vel_impl<const JAC: bool>(
     (out, [j_u, j_v, j_r])
 }
 
-/// Right-hand side of the velocity subsystem (MODEL.md steps 1–9; lateral
-/// law 1: docs/model.md eqs 18–23): the `f64` instantiation of [`vel_core`].
+/// Right-hand side of the velocity subsystem (docs/model.md steps 1–9; lateral
+/// law 1: docs/model.md eqs (18)–(23)): the `f64` instantiation of [`vel_core`].
 #[inline]
 pub fn velocity_rhs(c: &Consts, u: f64, v: f64, r: f64, omega: [f64; 2]) -> VelRhs {
     let g = vel_core(c, u, v, r, omega, None);
@@ -786,7 +786,7 @@ pub fn velocity_rhs_jac_dual(
     (velocity_rhs(c, u, v, r, omega), jac)
 }
 
-/// Kinematics, eqs 14–15: `[Ẋ, Ẏ, ψ̇]`.
+/// Kinematics, eqs (14)–(15): `[Ẋ, Ẏ, ψ̇]`.
 #[inline]
 pub fn kinematics(psi: f64, u: f64, v: f64, r: f64) -> [f64; 3] {
     let (s, co) = psi.sin_cos();
@@ -959,7 +959,7 @@ mod tests {
         assert_eq!(stiction(5.0, cap, 0.02, eps), (3.0, Mode::Sliding));
         assert_eq!(stiction(5.0, cap, -0.01, eps), (7.0, Mode::Sliding));
         assert_eq!(stiction(-1.0, cap, 0.5, eps), (-3.0, Mode::Sliding));
-        // Sticking at rest: eq 16's 0 (|F| <= f).
+        // Sticking at rest: eq (16)'s 0 (|F| <= f).
         assert_eq!(stiction(1.5, cap, 0.0, eps), (0.0, Mode::Sticking));
         assert_eq!(stiction(-2.0, cap, 0.0, eps), (0.0, Mode::Sticking));
         // Sticking inside the band: friction pulls w back to zero.

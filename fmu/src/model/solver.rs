@@ -14,7 +14,7 @@
 //! Why: the model is stiff exactly where the paper's explicit ode3 chatters.
 //! Janosi–Hanamoto traction near zero slip gives eigenvalues ≈ −3000/s at
 //! 4 rad/s and ≈ −31 000/s at low speed (slip denominator `v_eps`); the
-//! sticking bands of eq 16 add −400 … −3800/s. An explicit pair would need
+//! sticking bands of eq (16) add −400 … −3800/s. An explicit pair would need
 //! steps below ~0.1 ms there (10⁵ steps per 10 s); an L-stable method damps
 //! those modes at any step, so the step is set by accuracy and by the cap
 //! `h_max` (option `h_max`, 10 ms by default). The right-hand side is only
@@ -26,7 +26,7 @@
 //! `(X, Y, ψ)`; its 3×3 block is analytic on the active branch of each
 //! piecewise definition ([`super::rhs::velocity_rhs_jac`], checked against
 //! finite differences in the tests) and comes with the first-same-as-last
-//! evaluation; the kinematic rows (eqs 14–15) are analytic and the
+//! evaluation; the kinematic rows (eqs (14)–(15)) are analytic and the
 //! block-triangular system is solved by substitution. Cost per step: two
 //! right-hand sides (one with Jacobian), one 3×3 inverse, three solves.
 //!
@@ -245,7 +245,7 @@ impl Tolerances {
 }
 
 /// `(I − γ h J)⁻¹` applied by block substitution: 3×3 velocity block by its
-/// explicit inverse, kinematic rows (eqs 14–15) analytic.
+/// explicit inverse, kinematic rows (eqs (14)–(15)) analytic.
 struct WSolve {
     inv: [[f64; 3]; 3],
     gh: f64,

@@ -1,5 +1,5 @@
 //! Shared by the model tests: the input envelope |omega| <= 20 rad/s of
-//! MODEL.md "Numerics" (steps, ramps, reversals, pivot turns, stops,
+//! docs/model.md "Numerics" (steps, ramps, reversals, pivot turns, stops,
 //! stop-and-go, standing still).
 #![allow(dead_code)]
 
