@@ -168,7 +168,7 @@ test-python: $(FMU) $(FEEDTHROUGH) venv $(FMI_SIM)
 
 bench: $(FMU) $(FEEDTHROUGH) venv
 	$(CARGO) bench --locked -p tracked_vehicle
-	$(PY) -m tvharness bench --fmu $(FMU) --out docs/benchmarks.md
+	$(PY) -m tvharness bench --fmu $(FMU) --baseline-fmu $(FEEDTHROUGH) --out docs/benchmarks.md
 	$(PY) tests/bench_model_exchange.py --fmu $(FMU)
 
 clean:
