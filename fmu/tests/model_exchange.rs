@@ -108,6 +108,9 @@ fn model_exchange_runs_and_the_state_machine_is_the_standards() {
         assert_eq!(fmi2SetContinuousStates(inst.c, x.as_ptr(), NX), ERROR);
         assert!(errors(&inst).iter().any(|m| m.contains("Illegal call sequence (instance state is EventMode)")));
         assert_eq!(fmi2Reset(inst.c), OK);
+        // The paper's lateral law 0: its stiction modes switch on this start (law 1 has none).
+        let coulomb = 0;
+        assert_eq!(fmi2SetInteger(inst.c, &vr::LATERAL_LAW, 1, &coulomb), OK);
         inst.me_init();
         let mut info = EventInfo { new_discrete_states_needed: 7, ..EventInfo::default() };
         assert_eq!(fmi2NewDiscreteStates(inst.c, &mut info), OK);
@@ -145,7 +148,8 @@ fn model_exchange_runs_and_the_state_machine_is_the_standards() {
         }
         assert!(events >= 1, "the start from V0 with omega 4/2 changes a stiction mode");
         let y = inst.get_reals(&[vr::X, vr::Y, vr::PSI, vr::DER_X]);
-        let mut cs = TrackedVehicle::with(Params::default(), Options::default()).unwrap();
+        let law0 = Options { lateral_law: LateralLaw::Coulomb, ..Options::default() };
+        let mut cs = TrackedVehicle::with(Params::default(), law0).unwrap();
         cs.simulate(0.01, 100, |_| [4.0, 2.0], |_| {}).unwrap();
         for k in 0..3 {
             assert!((y[k] - cs.state[k]).abs() < 2e-3, "Euler 0.1 ms vs converged CS after 1 s: {y:?} {:?}", cs.state);
