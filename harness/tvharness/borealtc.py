@@ -1,45 +1,86 @@
-"""Metadata for the two BorealTC runs (real data, CC0; see ../shared/data/borealtc/SOURCE.md).
+"""BorealTC runs (real data, CC0; see ../shared/data/borealtc/SOURCE.md) in the experiment format.
 
-The data are not in the repository: :func:`write_metadata` writes a
-``tvharness-experiment/1`` file per run into a folder of your choice, with paths
-to the CSV files relative to that folder.  Then ``python -m tvharness validate
-<folder> --fmu dist/TrackedVehicle.fmu --out out/borealtc``.
+``tvharness import borealtc IMU_CSV PRO_CSV --out FILE.json`` converts one run: a
+``tvharness-experiment/1`` metadata file that points at the two CSV files (paths
+relative to it), or with ``--copy`` at converted copies written next to it (the IMU at
+its full 100 Hz with fewer digits and without the unused gyro x/y columns, optionally
+cut to ``--window T0 T1``; every change is recorded in the metadata's provenance).
 
-The vehicle is a Clearpath Husky A200 (skid-steer, modelled as a tracked vehicle
-with the contact spread over the wheelbase).  Parameter overrides, and which are
-guesses:
+What the importer decides, and records in ``provenance.import``:
 
-- m = 50 kg (about 50 kg, SOURCE.md), r = 0.165 m wheel radius (SOURCE.md; only
-  converts the logged surface speeds to rad/s), b = 0.2775 m (half of the 0.555 m
-  track width, SOURCE.md);
-- l = 0.256 m: half the Husky's 0.512 m wheelbase (Clearpath spec sheet value, from memory);
-- I = 5.95 kg m^2: a uniform 0.99 x 0.67 m box of 50 kg, m (L^2 + W^2) / 12 (guess);
-- A = 0.05 m^2 total contact (guess; F_max = A c + m g tan(phi) barely depends on it);
-- k = 0.025 m shear modulus (guess, scaled with the contact length);
-- mu_x, mu_y: asphalt 0.05 / 0.60, sandy loam 0.10 / 0.50 (guesses);
-- V0 = mean of the first logged velL, velR: the robot is already rolling at t = 0.
+- **Time offset** of the wheel log (``files.pro.time_offset``): the lag of the gyro
+  behind the track-speed difference, by cross-correlation (:mod:`tvharness.timing`),
+  when it is identifiable; otherwise 0, with the reason (a straight run, one steady
+  pivot turn, a weak or flat peak). Drifting clocks are noted.
+- **Reconstruction** for a run that starts moving (most BorealTC runs do): no rest
+  window at the start (``at_rest: false``; the accelerometer's levelling and bias come
+  from the mean over the run, whose start and end speeds are about equal), the gyro
+  bias from a standstill in the run (both wheels at 0 for at least
+  :data:`STANDSTILL_S` s, the IMU quiet) when there is one, else none (a whole-run mean
+  would remove the real net turning). A run that does start at rest gets its rest
+  window. What ``stationary: "auto"`` would have found is checked against the wheel
+  log and reported (it finds "rest" while the wheels turn on most of these runs).
+- **Vehicle**: the Husky parameters below, the terrain's guesses, the shear-displacement
+  lateral law (``lateral_law = 1``: no yaw dead zone), ``V0`` from the first wheel speeds.
 
-There is no ground-truth pose, so the comparison is on the IMU signals (yaw rate,
-ax, ay; metrics rmse_yaw_rate, rmse_ax, rmse_ay) and is report-only (gate false).
-The robot moves from the first sample, so no window is at rest: bias and gravity
-(levelling) come from the whole-run mean of the accelerometer (the run starts and
-ends at about the same speed, so its mean acceleration is about zero); the gyro
-bias is not removed (a whole-run mean would remove the real net turning).
+The Clearpath Husky A200 (skid-steer, modelled as a tracked vehicle with the contact
+spread over the wheelbase). Sources, and which values are guesses:
+
+- ``m`` = 50 kg: SOURCE.md ("about 50 kg");
+- ``r`` = 0.165 m: the wheel radius, SOURCE.md (it only converts the logged surface
+  speeds to rad/s: any value gives the same surface speeds);
+- ``b`` = 0.2775 m: half the 0.555 m track width, SOURCE.md;
+- ``l`` = 0.256 m: half the 0.512 m wheelbase (SOURCE.md: "about 0.51 m");
+- ``I`` = 5.95 kg m^2: **guess**, a uniform 0.99 x 0.67 m box of 50 kg, m (L^2 + W^2) / 12;
+- ``A`` = 0.05 m^2: **guess** (F_max = A c + m g tan(phi) barely depends on it);
+- ``k`` = ``k_y`` = 0.025 m: **guesses** (Table 1's 6 mm scaled with the contact length);
+- ``mu_x``, ``mu_y``, ``phi`` per terrain (:data:`TERRAINS`): **guesses** from typical
+  rolling-resistance and friction values; what the calibration is for.
+
+There is no ground-truth pose: the runs are compared on yaw rate, heading (the
+integrated gyro), accelerations and motor currents; they are report-only (no gate).
 """
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
+import math
 import os
+import sys
 from pathlib import Path
 
+import numpy as np
+
+from .errors import EXIT_BAD_INPUT, InputError
 from .experiment import FORMAT
 
+#: the two runs of the `borealtc` command (report only)
 RUNS = {
-    "borealtc_asphalt": ("ASPHALT", "00", {"mu_x": 0.05, "mu_y": 0.60}),
-    "borealtc_sandy_loam": ("SANDY_LOAM", "01", {"mu_x": 0.10, "mu_y": 0.50}),
+    "borealtc_asphalt": ("ASPHALT", "00"),
+    "borealtc_sandy_loam": ("SANDY_LOAM", "01"),
 }
-HUSKY = {"m": 50.0, "r": 0.165, "b": 0.2775, "l": 0.256, "I": 5.95, "A": 0.05, "k": 0.025}
+HUSKY = {"m": 50.0, "r": 0.165, "b": 0.2775, "l": 0.256, "I": 5.95, "A": 0.05, "k": 0.025,
+         "lateral_law": 1, "k_y": 0.025}
+#: per-terrain guesses (rolling resistance mu_x, lateral friction mu_y, friction angle phi [rad])
+TERRAINS = {
+    "ASPHALT": {"mu_x": 0.03, "mu_y": 0.70, "phi": 0.67},
+    "FLOORING": {"mu_x": 0.03, "mu_y": 0.50, "phi": 0.54},
+    "ICE": {"mu_x": 0.02, "mu_y": 0.10, "phi": 0.15},
+    "SANDY_LOAM": {"mu_x": 0.08, "mu_y": 0.50, "phi": 0.50},
+    "SNOW": {"mu_x": 0.06, "mu_y": 0.35, "phi": 0.34},
+}
+CITATION = ("LaRocque, Guimont-Martin, Duclos, Giguère, Pomerleau: \"Proprioception Is All You Need: "
+            "Terrain Classification for Boreal Forests\", 2024, arXiv:2403.16877")
+IMU_COLUMNS = ("time", "wx", "wy", "wz", "ax", "ay", "az")
+PRO_COLUMNS = ("time", "curL", "curR", "velL", "velR")
+#: a standstill: both wheels at 0 for at least this long (s); the IMU inside it gives the gyro bias
+STANDSTILL_S = 1.5
+#: the IMU's yaw rate must be this quiet (std, rad/s) over a standstill
+STANDSTILL_GYRO_STD = 0.02
+#: --copy: digits kept per column
+COPY_FORMAT = {"time": "%.2f", "wz": "%.5f", "ax": "%.4f", "ay": "%.4f", "az": "%.4f",
+               "ptime": "%.6f", "curL": "%.2f", "curR": "%.2f", "velL": "%.6f", "velR": "%.6f"}
 
 
 def default_data_dir(repo_root=None) -> Path:
@@ -50,61 +91,293 @@ def default_data_dir(repo_root=None) -> Path:
     return root.parent / "shared" / "data" / "borealtc"
 
 
-def _first_row(path):
-    with open(path, newline="") as f:
-        r = csv.DictReader(f)
-        return next(r)
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_log(path, columns) -> dict:
+    """A BorealTC CSV as ``{column: array}``; InputError naming the file when it is not one."""
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"{path}: cannot read the file ({e})") from None
+    if not rows:
+        raise InputError(f"{path}: empty file")
+    header = [c.strip() for c in rows[0]]
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise InputError(f"{path}: not a BorealTC {'IMU' if 'wz' in columns else 'wheel (pro)'} log: "
+                         f"missing column(s) {', '.join(missing)} (header: {', '.join(header)})")
+    idx = [header.index(c) for c in columns]
+    data = np.empty((len(rows) - 1, len(columns)))
+    for i, row in enumerate(rows[1:]):
+        try:
+            data[i] = [float(row[j]) for j in idx]
+        except (ValueError, IndexError):
+            raise InputError(f"{path}:{i + 2}: not a row of numbers: {','.join(row)[:80]}") from None
+    if len(data) < 2:
+        raise InputError(f"{path}: fewer than 2 data rows")
+    if not np.all(np.isfinite(data)):
+        raise InputError(f"{path}: NaN or infinite values")
+    if np.any(np.diff(data[:, 0]) <= 0):
+        k = int(np.nonzero(np.diff(data[:, 0]) <= 0)[0][0])
+        raise InputError(f"{path}:{k + 3}: the time column does not increase")
+    return {c: data[:, j] for j, c in enumerate(columns)}
+
+
+def find_standstills(t, vL, vR, min_s=STANDSTILL_S) -> list[tuple[float, float]]:
+    """Intervals (t0, t1) in which both wheel speeds are 0 for at least ``min_s`` seconds."""
+    still = (np.abs(vL) < 1e-6) & (np.abs(vR) < 1e-6)
+    out, i, n = [], 0, len(t)
+    while i < n:
+        if still[i]:
+            j = i
+            while j + 1 < n and still[j + 1]:
+                j += 1
+            if t[j] - t[i] >= min_s:
+                out.append((float(t[i]), float(t[j])))
+            i = j + 1
+        else:
+            i += 1
+    return out
+
+
+def gyro_bias(imu_t, wz, standstills, margin=0.3):
+    """(bias, window) from the first quiet standstill (the IMU's times), or (None, None)."""
+    for a, b in standstills:
+        s = (imu_t >= a + margin) & (imu_t <= b - margin)
+        if np.count_nonzero(s) >= 50 and float(np.std(wz[s])) < STANDSTILL_GYRO_STD:
+            return float(np.mean(wz[s])), (a + margin, b - margin)
+    return None, None
+
+
+def _guess_terrain(imu_csv: Path) -> str | None:
+    name = imu_csv.resolve().parent.name.upper()
+    return name if name in TERRAINS else None
+
+
+def _run_index(imu_csv: Path) -> str:
+    stem = imu_csv.stem
+    return stem.split("_", 1)[1] if stem.startswith("imu_") and "_" in stem else stem
+
+
+def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, window=None,
+               time_offset="auto", force=False, note=None) -> dict:
+    """Convert one BorealTC run (see the module doc); returns what was decided
+    (``{"metadata": path, "lag": LagEstimate, "time_offset": s, ...}``). InputError on
+    bad input (the files, the window, an ``out`` that would overwrite something)."""
+    from .compare import _commanded_motion  # noqa: F401 (the same cross-check validate runs)
+    from .imu import detect_stationary
+    from .timing import estimate_lag
+
+    imu_csv, pro_csv, out = Path(imu_csv), Path(pro_csv), Path(out)
+    for p in (imu_csv, pro_csv):
+        if not p.is_file():
+            raise InputError(f"{p}: no such file")
+    if out.suffix.lower() not in (".json",):
+        raise InputError(f"--out {out}: the metadata file must end in .json")
+    if out.resolve() in (imu_csv.resolve(), pro_csv.resolve()):
+        raise InputError(f"--out {out}: is an input file")
+    terrain = (terrain or _guess_terrain(imu_csv) or "").upper()
+    if terrain not in TERRAINS:
+        raise InputError(f"unknown terrain {terrain or '(none: the folder name is not one)'}: give --terrain "
+                         f"{'|'.join(TERRAINS)}")
+    imu = read_log(imu_csv, IMU_COLUMNS)
+    pro = read_log(pro_csv, PRO_COLUMNS)
+    idx = _run_index(imu_csv)
+    name = name or f"borealtc_{terrain.lower()}_{idx}"
+
+    # -- the lag, on the whole run
+    lag = estimate_lag(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"])
+    if time_offset == "auto":
+        offset = round(lag.lag, 2) if lag.identifiable else 0.0
+    else:
+        try:
+            offset = float(time_offset)
+        except (TypeError, ValueError):
+            raise InputError(f"--time-offset must be 'auto' or a number of seconds, got {time_offset!r}") from None
+        if not math.isfinite(offset):
+            raise InputError(f"--time-offset must be finite, got {time_offset!r}")
+    span = float(min(imu["time"][-1] - imu["time"][0], pro["time"][-1] - pro["time"][0]))
+    if abs(offset) >= span:
+        raise InputError(f"--time-offset {offset:g} s is as long as the run ({span:g} s)")
+    t_pro = pro["time"] + offset  # the wheel log on the IMU's clock
+
+    # -- the window (IMU clock)
+    if window is not None:
+        w0, w1 = float(window[0]), float(window[1])
+        if not (math.isfinite(w0) and math.isfinite(w1) and w0 < w1):
+            raise InputError(f"--window {w0:g} {w1:g}: T0 must be before T1")
+        keep_i = (imu["time"] >= w0) & (imu["time"] <= w1)
+        keep_p = (t_pro >= w0 - 0.2) & (t_pro <= w1 + 0.2)
+        if np.count_nonzero(keep_i) < 200 or np.count_nonzero(keep_p) < 10:
+            raise InputError(f"--window {w0:g} {w1:g}: holds {np.count_nonzero(keep_i)} IMU and "
+                             f"{np.count_nonzero(keep_p)} wheel samples (the IMU runs {imu['time'][0]:g} to "
+                             f"{imu['time'][-1]:g} s); at least 200 and 10 are needed")
+        if not copy:
+            raise InputError("--window needs --copy (the window is cut out of copies of the files)")
+    else:
+        keep_i = np.ones(len(imu["time"]), bool)
+        keep_p = np.ones(len(t_pro), bool)
+    ti = imu["time"][keep_i]
+    tp = t_pro[keep_p]
+    vL, vR = pro["velL"][keep_p], pro["velR"][keep_p]
+
+    # -- reconstruction settings
+    stills = find_standstills(tp, vL, vR)
+    bias, bias_win = gyro_bias(ti, imu["wz"][keep_i], stills)
+    starts_at_rest = bool(stills) and stills[0][0] <= tp[0] + 1e-9 and stills[0][1] - stills[0][0] >= 1.0
+    auto = detect_stationary(ti, [imu["ax"][keep_i], imu["ay"][keep_i], imu["az"][keep_i]], imu["wz"][keep_i])
+    moving = _moving_in(tp, vL, vR, *auto)
+    auto_check = {"window_s": [round(auto[0], 3), round(auto[1], 3)],
+                  "tracks_moving_s": round(moving, 3),
+                  "verdict": ("rest while the wheels turn: not used" if moving > 0.25 else "consistent with the wheels")}
+    if starts_at_rest:
+        a, b = stills[0]
+        recon = {"method": "gyro", "stationary": [round(float(ti[0]), 3), round(b - 0.3, 3)],
+                 "lowpass_hz": 2.0, "end_at_rest": False, "gyro_bias": "stationary"}
+        recon_note = f"the run starts at rest ({a:g} to {b:g} s in the wheel log): rest window, bias from it"
+    else:
+        recon = {"method": "gyro", "stationary": [round(float(ti[0]), 3), round(float(ti[-1]), 3)],
+                 "at_rest": False, "lowpass_hz": 2.0, "end_at_rest": False,
+                 "gyro_bias": round(bias, 6) if bias is not None else "none"}
+        recon_note = ("the run starts moving: no rest window (levelling and accelerometer bias from the mean "
+                      "over the run); gyro bias " + (f"{bias:.5f} rad/s from the standstill {bias_win[0]:.2f} to "
+                                                   f"{bias_win[1]:.2f} s" if bias is not None else
+                                                   "not removed (no standstill of "
+                                                   f"{STANDSTILL_S:g} s in the run)"))
+
+    # -- files
+    out = out.absolute()
+    folder = out.parent
+    if copy:
+        stem = out.name[:-len(".json")]
+        imu_out, pro_out = folder / f"{stem}.imu.csv", folder / f"{stem}.pro.csv"
+        targets = [out, imu_out, pro_out]
+    else:
+        imu_out, pro_out = imu_csv.absolute(), pro_csv.absolute()
+        targets = [out]
+    for t in targets:
+        if t.resolve() in (imu_csv.resolve(), pro_csv.resolve()):
+            raise InputError(f"--out {out}: would overwrite the input {t}")
+        if t.exists() and not force and not _is_import(t, out):
+            raise InputError(f"{t}: exists (and is not an earlier import of this run); remove it or use --force")
+    folder.mkdir(parents=True, exist_ok=True)
+    if copy:
+        _write_csv(imu_out, ["time", "wz", "ax", "ay", "az"],
+                   [imu[c][keep_i] for c in ("time", "wz", "ax", "ay", "az")],
+                   [COPY_FORMAT[c] for c in ("time", "wz", "ax", "ay", "az")])
+        # the copy keeps the wheel log's own clock (the offset stays in the metadata)
+        _write_csv(pro_out, ["time", "curL", "curR", "velL", "velR"],
+                   [pro["time"][keep_p]] + [pro[c][keep_p] for c in ("curL", "curR", "velL", "velR")],
+                   [COPY_FORMAT["ptime"]] + [COPY_FORMAT[c] for c in ("curL", "curR", "velL", "velR")])
+
+    rel = lambda p: os.path.relpath(p, folder)  # noqa: E731
+    v0 = 0.5 * (float(vL[0]) + float(vR[0]))
+    params = {**HUSKY, **TERRAINS[terrain], "V0": round(v0, 6)}
+    conversion = ("copied: IMU columns time, wz, ax, ay, az (gyro x/y dropped: unused), "
+                  "time to 0.01 s, gyro to 1e-5 rad/s, accelerations to 1e-4 m/s^2; wheel log unchanged but "
+                  "for digits (time 1e-6 s, speeds 1e-6 m/s, currents 0.01 A)" if copy else
+                  "none: the metadata points at the original files")
+    if window is not None:
+        conversion += f"; cut to {window[0]:g} to {window[1]:g} s of the IMU clock (times as recorded)"
+    meta = {
+        "format": FORMAT, "name": name,
+        "manoeuvre": f"teleoperated drive on {terrain.lower().replace('_', ' ')}",
+        "description": (f"BorealTC run {terrain}/{idx}: Clearpath Husky A200, 100 Hz IMU and about 6.5 Hz wheel "
+                        "log (speeds, motor currents). No ground-truth pose: compared on yaw rate, heading "
+                        "(integrated gyro), accelerations and motor currents." + (f" {note}" if note else "")),
+        "vehicle": {"name": "Clearpath Husky A200 (skid-steer)", "parameters": params,
+                    "note": "sources and guesses: tvharness/borealtc.py (I, A, k, k_y, mu_x, mu_y, phi are guesses)"},
+        "provenance": {
+            "kind": "real", "recorded_by": "LaRocque et al., BorealTC dataset (Université Laval, Norlab)",
+            "licence": "CC0-1.0", "source": f"github.com/norlab-ulaval/BorealTC data/borealtc/{terrain}",
+            "citation": CITATION, "terrain": terrain,
+            "original_files": {imu_csv.name: _sha256(imu_csv), pro_csv.name: _sha256(pro_csv)},
+            "conversion": conversion,
+            "import": {
+                "command": "tvharness import borealtc", "time_offset_s": offset,
+                "time_offset_how": ("estimated lag" if time_offset == "auto" and lag.identifiable else
+                                    "lag not identifiable: 0" if time_offset == "auto" else "given"),
+                "lag": lag.as_dict(), "reconstruction": recon_note,
+                "stationary_auto_check": auto_check,
+                "standstills_s": [[round(a, 3), round(b, 3)] for a, b in stills],
+            },
+        },
+        "files": {
+            "imu": {"path": rel(imu_out), "units": (
+                {"time": "s", "wz": "rad/s", "ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2"} if copy else
+                {"time": "s", "wx": "rad/s", "wy": "rad/s", "wz": "rad/s", "ax": "m/s^2", "ay": "m/s^2",
+                 "az": "m/s^2"})},
+            "pro": {"path": rel(pro_out), "units": {"time": "s", "curL": "A", "curR": "A", "velL": "m/s",
+                                                    "velR": "m/s"}, "time_offset": offset},
+        },
+        "inputs": {"file": "pro", "time": "time", "left": "velL", "right": "velR", "source": "measured",
+                   "interpolation": "linear"},
+        "imu": {"file": "imu", "time": "time", "ax": "ax", "ay": "ay", "az": "az", "gz": "wz",
+                "gravity": "included"},
+        "currents": {"file": "pro", "time": "time", "left": "curL", "right": "curR"},
+        "trajectory": "none",
+        "reconstruction": recon,
+        "acceptance": {"gate": False, "rationale": "report only: real run without a ground-truth pose"},
+    }
+    out.write_text(json.dumps(meta, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    return {"metadata": out, "name": name, "lag": lag, "time_offset": offset, "gyro_bias": bias,
+            "auto_check": auto_check, "reconstruction": recon_note, "duration": float(ti[-1] - ti[0]),
+            "files": targets}
+
+
+def _moving_in(t, vL, vR, a, b) -> float:
+    """Seconds of [a, b] in which a wheel turns (the wheel log interpolated linearly)."""
+    g = np.linspace(a, b, max(2, int((b - a) / 0.01)))
+    u = np.maximum(np.abs(np.interp(g, t, vL)), np.abs(np.interp(g, t, vR)))
+    return float(np.count_nonzero(u > 0.01)) * (b - a) / len(g)
+
+
+def _is_import(path: Path, out: Path) -> bool:
+    """An earlier import's file: the metadata (by its provenance) or one of its copies."""
+    meta = out
+    try:
+        m = json.loads(meta.read_text(encoding="utf-8"))
+        ok = m.get("provenance", {}).get("import", {}).get("command") == "tvharness import borealtc"
+    except (OSError, ValueError, AttributeError):
+        return False
+    if not ok:
+        return False
+    if path == out:
+        return True
+    return any(Path(meta.parent, f.get("path", "")).resolve() == path.resolve()
+               for f in m.get("files", {}).values() if isinstance(f, dict))
+
+
+def _write_csv(path: Path, header, cols, fmts):
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="", encoding="utf-8") as f:
+        f.write(",".join(header) + "\n")
+        for row in zip(*cols):
+            f.write(",".join(fm % v for fm, v in zip(fmts, row)) + "\n")
+    os.replace(tmp, path)
 
 
 def write_metadata(data_dir, out_dir) -> list[Path]:
+    """Metadata for the two runs of the ``borealtc`` command (:data:`RUNS`) in ``out_dir``."""
     data_dir, out_dir = Path(data_dir).resolve(), Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, (folder, idx, terrain) in RUNS.items():
-        imu = data_dir / folder / f"imu_{idx}.csv"
-        pro = data_dir / folder / f"pro_{idx}.csv"
-        row = _first_row(pro)
-        v0 = 0.5 * (float(row["velL"]) + float(row["velR"]))
-        rel = lambda p: os.path.relpath(p, out_dir.resolve())
-        t_end = None
-        with open(imu) as f:
-            for line in f:
-                pass
-            t_end = float(line.split(",")[0])
-        meta = {
-            "format": FORMAT, "name": name, "manoeuvre": f"teleoperated drive on {folder.lower().replace('_', ' ')}",
-            "description": f"BorealTC run {folder}/{idx}: Husky A200, 100 Hz IMU and 6.5 Hz wheel log "
-                           "(separate time stamps, shared origin). No ground-truth pose: compared on "
-                           "yaw rate and accelerations.",
-            "vehicle": {"name": "Clearpath Husky A200 (skid-steer)",
-                        "parameters": {**HUSKY, **terrain, "V0": round(v0, 6)},
-                        "note": "see tvharness/borealtc.py for which values are guesses"},
-            "provenance": {"kind": "real", "recorded_by": "LaRocque et al., BorealTC dataset (Université Laval)",
-                           "licence": "CC0-1.0", "source": "github.com/norlab-ulaval/BorealTC data/borealtc",
-                           "citation": "arXiv:2403.16877"},
-            "files": {
-                "imu": {"path": rel(imu), "units": {"time": "s", "wx": "rad/s", "wy": "rad/s", "wz": "rad/s",
-                                                     "ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2"}},
-                "pro": {"path": rel(pro), "units": {"time": "s", "curL": "A", "curR": "A", "velL": "m/s",
-                                                     "velR": "m/s"}},
-            },
-            "inputs": {"file": "pro", "time": "time", "left": "velL", "right": "velR", "source": "measured",
-                       "interpolation": "linear"},
-            "imu": {"file": "imu", "time": "time", "ax": "ax", "ay": "ay", "az": "az", "gz": "wz",
-                    "gravity": "included"},
-            "trajectory": "none",
-            "reconstruction": {"method": "gyro", "stationary": [0.0, t_end], "at_rest": False,
-                               "gyro_bias": "none", "lowpass_hz": 2.0, "end_at_rest": False},
-            "acceptance": {"gate": False, "thresholds": {"rmse_yaw_rate": 0.2},
-                           "rationale": "report only: guessed vehicle parameters and no pose ground truth; "
-                                        "the threshold is informative, never fails CI"},
-        }
-        p = out_dir / f"{name}.json"
-        p.write_text(json.dumps(meta, indent=2, ensure_ascii=False) + "\n")
-        paths.append(p)
+    for name, (folder, idx) in RUNS.items():
+        r = import_run(data_dir / folder / f"imu_{idx}.csv", data_dir / folder / f"pro_{idx}.csv",
+                       out_dir / f"{name}.json", name=name, terrain=folder, force=True)
+        paths.append(r["metadata"])
     return paths
 
 
+# --------------------------------------------------------------------------- commands
 def add_parser(sub):
     p = sub.add_parser("borealtc", help="run the model against the two real BorealTC runs "
                                         "(report only: no pose ground truth, no gate)")
@@ -117,14 +390,51 @@ def add_parser(sub):
     p.set_defaults(func=run)
 
 
+def add_import_parser(sub):
+    """``tvharness import borealtc IMU_CSV PRO_CSV --out FILE.json``."""
+    p = sub.add_parser("import", help="convert recorded runs of a public data set into the experiment format")
+    src = p.add_subparsers(dest="source", required=True)
+    b = src.add_parser("borealtc", help="one BorealTC run (imu_XX.csv, pro_XX.csv) -> FILE.json")
+    b.add_argument("imu_csv", help="the run's imu_XX.csv (100 Hz IMU)")
+    b.add_argument("pro_csv", help="the run's pro_XX.csv (wheel speeds and motor currents)")
+    b.add_argument("--out", required=True, help="the experiment metadata file to write (.json)")
+    b.add_argument("--name", help="the experiment's name (default: borealtc_<terrain>_<XX>)")
+    b.add_argument("--terrain", help=f"{'|'.join(TERRAINS)} (default: the files' folder name)")
+    b.add_argument("--copy", action="store_true",
+                   help="write converted copies of the logs next to FILE.json (fewer digits, the unused "
+                        "gyro x/y dropped) instead of pointing at the originals")
+    b.add_argument("--window", nargs=2, type=float, metavar=("T0", "T1"),
+                   help="with --copy: keep only T0..T1 s (the IMU's clock)")
+    b.add_argument("--time-offset", default="auto",
+                   help="seconds added to the wheel log's time: 'auto' (the estimated lag when identifiable, "
+                        "default) or a number")
+    b.add_argument("--force", action="store_true", help="overwrite existing files")
+    b.add_argument("--note", help="a sentence added to the description (e.g. why this window)")
+    b.set_defaults(func=run_import)
+
+
+def run_import(args) -> int:
+    r = import_run(args.imu_csv, args.pro_csv, args.out, name=args.name, terrain=args.terrain, copy=args.copy,
+                   window=args.window, time_offset=args.time_offset, force=args.force, note=args.note)
+    lag = r["lag"]
+    print(f"{r['metadata']}: experiment '{r['name']}', {r['duration']:.1f} s")
+    print(f"  lag of the gyro behind the wheel log: {lag.text()}")
+    print(f"  time offset of the wheel log: {r['time_offset']:+.2f} s")
+    print(f"  reconstruction: {r['reconstruction']}")
+    ac = r["auto_check"]
+    print(f"  stationary 'auto' would find rest at {ac['window_s'][0]:g} to {ac['window_s'][1]:g} s: "
+          f"{ac['verdict']} (wheels turning for {ac['tracks_moving_s']:g} s of it)")
+    if not lag.identifiable or lag.notes:
+        print(f"warning: {r['metadata']}: time alignment: {lag.text()}", file=sys.stderr)
+    return 0
+
+
 def run(args) -> int:
     """Write the metadata into a temporary folder and validate it, report-only."""
     import argparse
-    import sys
     import tempfile
 
     from . import validate
-    from .errors import EXIT_BAD_INPUT
 
     data = Path(args.data) if args.data else default_data_dir()
     if not (data / "ASPHALT").is_dir():

@@ -40,18 +40,13 @@ from .units import ROLE_DIMENSIONS, UNITS, lookup
 FORMAT = "tvharness-experiment/1"
 METADATA_SUFFIXES = (".json", ".toml")
 
-#: Table 1 / MODEL.md values: the parameters of the pure-Python reference model
-#: (tvharness.refmodel) and the synthetic generator.  Not used to check experiments
-#: run on an FMU: those are checked against the FMU's own modelDescription.
-DEFAULT_PARAMETERS: dict[str, float] = {
-    "r": 0.025, "A": 0.0068, "c": 0.6895, "k": 0.006, "mu_x": 0.2, "mu_y": 0.55,
-    "b": 0.0925, "l": 0.1425, "I": 0.0345, "m": 1.7, "phi": 0.5934, "g": 9.81,
-    "V0": 0.228, "X0": 0.0, "Y0": 0.0, "psi0": 0.0, "v_eps": 0.01, "r_eps": 0.01,
-    "h": 0.001, "rtol": 1e-6, "atol": 1e-9,
-}
-INTEGER_PARAMETERS = ("traction_law", "solver")
-BOOLEAN_PARAMETERS = ("coupling",)
-KNOWN_PARAMETERS = set(DEFAULT_PARAMETERS) | set(INTEGER_PARAMETERS) | set(BOOLEAN_PARAMETERS)
+#: the reference model's options (tvharness.refmodel): checked like the FMU's parameters
+#: when experiments run on that model (``--reference-model``); its Real parameters are
+#: :data:`tvharness.refmodel.PAPER_PARAMETERS`. Experiments run on an FMU are checked
+#: against the FMU's own modelDescription (tvharness.variables): the harness keeps no copy
+#: of the FMU's parameter table.
+REFERENCE_OPTIONS = {"traction_law": ("Integer", 0, 0, 1), "solver": ("Integer", 1, 0, 1),
+                     "coupling": ("Boolean", True, None, None)}
 
 #: metrics that thresholds may name (see metrics.py)
 GATEABLE = (
@@ -64,13 +59,14 @@ FREE_TEXT = ("description", "note", "comment")
 #: the keys each section may have (provenance is free-form: kind, recorded_by, licence required)
 KEYS = {
     "": ("format", "name", "manoeuvre", "description", "vehicle", "provenance", "files", "inputs", "pose",
-         "imu", "truth", "trajectory", "reconstruction", "acceptance", "paper_reference"),
+         "imu", "currents", "truth", "trajectory", "reconstruction", "acceptance", "paper_reference"),
     "vehicle": ("name", "parameters"),
-    "file": ("path", "units"),
+    "file": ("path", "units", "time_offset"),
     "inputs": ("file", "time", "left", "right", "source", "interpolation"),
     "pose": ("file", "time", "X", "Y", "psi"),
     "truth": ("file", "time", "X", "Y", "psi"),
     "imu": ("file", "time", "ax", "ay", "az", "gz", "gravity"),
+    "currents": ("file", "time", "left", "right"),
     "reconstruction": ("method", "stationary", "lowpass_hz", "end_at_rest", "gyro_bias", "at_rest"),
     "acceptance": ("gate", "thresholds", "rationale", "basis"),
     "paper_reference": GATEABLE + ("source",),
@@ -247,6 +243,7 @@ class Experiment:
     interpolation: str
     pose: Signals | None = None     # values: X, Y[, psi]
     imu: Signals | None = None      # values: ax, ay[, az][, gz]
+    currents: Signals | None = None  # values: left, right motor currents in A (optional)
     truth: Signals | None = None    # optional true pose (synthetic runs): X, Y[, psi]
     gravity_included: bool = True
     trajectory: str = "pose"        # "pose" | "imu" | "none"
@@ -258,12 +255,14 @@ class Experiment:
     meta: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)   # "file:line:column: text"
     #: every parameter's value for this run: the model's start values + the overrides
-    #: (the FMU's once :func:`check_parameters` ran with it)
-    start_values: dict = field(default_factory=lambda: dict(DEFAULT_PARAMETERS))
+    #: (only the overrides until :func:`check_parameters` ran with the FMU or the reference model)
+    start_values: dict = field(default_factory=dict)
     #: which input sides are track surface speeds (m/s, divided by r), and their raw values
     surface_speed: dict = field(default_factory=dict)
     checked_against: str | None = None
     parameter_units: dict = field(default_factory=dict)   # as declared (after check_parameters)
+    #: ``{file id: seconds}`` added to each file's time column (``files.<id>.time_offset``)
+    time_offsets: dict = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -495,17 +494,16 @@ def _number(v) -> bool:
 def parameter_table(fmu=None) -> dict:
     """``{name: tvharness.variables.Variable}``: the FMU's parameters as its
     modelDescription declares them, or (``fmu=None``) those of the reference model."""
+    from .refmodel import PAPER_PARAMETERS
     from .variables import Variable, parameters
 
     if fmu is not None:
         return parameters(fmu)
     table = {}
-    for n, v in DEFAULT_PARAMETERS.items():
+    for n, v in PAPER_PARAMETERS.items():
         table[n] = Variable(n, -1, "Real", "parameter", "fixed", v, None, None, None, "reference model")
-    for n in INTEGER_PARAMETERS:
-        table[n] = Variable(n, -1, "Integer", "parameter", "fixed", 0, 0, 1, None, "reference model")
-    for n in BOOLEAN_PARAMETERS:
-        table[n] = Variable(n, -1, "Boolean", "parameter", "fixed", True, None, None, None, "reference model")
+    for n, (kind, start, lo, hi) in REFERENCE_OPTIONS.items():
+        table[n] = Variable(n, -1, kind, "parameter", "fixed", start, lo, hi, None, "reference model")
     return table
 
 
@@ -603,6 +601,7 @@ def load_experiment(path, fmu=None, unknown_keys: str = "error") -> Experiment:
     files_meta = M.get(data, "files", dict)
     tables: dict[str, Table] = {}
     time_cols: dict[str, str] = {}
+    time_offsets: dict[str, float] = {}
     base = path.parent
 
     # which column of each file is its time
@@ -635,6 +634,10 @@ def load_experiment(path, fmu=None, unknown_keys: str = "error") -> Experiment:
                 raise M.err(fid, f"unit of column '{col}' must be a string, got {type(unit).__name__}")
         if not rel.strip():
             raise M.err("path", f"the path of file '{fid}' is empty", fid)
+        offset = M.get(fm, "time_offset", None, 0.0, where=fid)
+        if not _number(offset):
+            raise M.err("time_offset", f"files.{fid}.time_offset must be a finite number of seconds, "
+                                       f"got {_describe(offset)}", fid)
         try:
             fpath = (base / rel).resolve() if not os.path.isabs(rel) else Path(rel)
         except (OSError, RuntimeError) as e:  # RuntimeError: a symlink loop (Python < 3.13)
@@ -656,6 +659,15 @@ def load_experiment(path, fmu=None, unknown_keys: str = "error") -> Experiment:
                                                f"header has: {', '.join(header)})")
         tables[fid] = read_csv(fpath, units, tcol if tcol in header else None, meta_path=path)
         time_cols[fid] = tcol
+        if offset and tcol in tables[fid].header:
+            t = tables[fid].data[tcol]
+            span = float(t[-1] - t[0])
+            if abs(offset) >= span:
+                raise M.err("time_offset", f"files.{fid}.time_offset = {offset:g} s is as long as the log itself "
+                                           f"({span:g} s, {fpath.name}): a time offset aligns two logs of one run "
+                                           "and must be shorter than the run (a unit mistake? ms for s?)", fid)
+            tables[fid].data[tcol] = t + float(offset)
+        time_offsets[fid] = float(offset)
         if tcol in tables[fid].header:
             _time_warnings(M, tables[fid], tcol)
         return tables[fid]
@@ -670,7 +682,14 @@ def load_experiment(path, fmu=None, unknown_keys: str = "error") -> Experiment:
                                   f"unit '{tab.units[col]}' is a {dim}, but this column is used as "
                                   f"{role.replace('_', ' ')} (needs {' or '.join(ROLE_DIMENSIONS[role])})", col)
 
-    r = params.get("r", DEFAULT_PARAMETERS["r"])
+    # the sprocket radius for track surface speeds: the experiment's own, else (until
+    # check_parameters converts them again with the FMU's start value) the reference
+    # model's, which is the FMU's start value (test_harness_fmu.py checks that)
+    if "r" in params:
+        r = params["r"]
+    else:
+        from .refmodel import PAPER_PARAMETERS
+        r = PAPER_PARAMETERS["r"]
     if not _number(r) or r <= 0:
         r = None  # reported by check_parameters if the inputs need it
 
@@ -731,6 +750,18 @@ def load_experiment(path, fmu=None, unknown_keys: str = "error") -> Experiment:
             raise M.err("gravity", f"imu.gravity must be 'included' or 'removed', got '{g}'")
         gravity_included = g == "included"
 
+    currents = None
+    if "currents" in data:
+        spec, fid, tcol, cols = stream_spec("currents", ("left", "right"), ())
+        tab = table(fid, tcol)
+        check_role(tab, tcol, "time")
+        vals = {}
+        for role, (col, sign) in cols.items():
+            check_role(tab, col, "current")
+            vals[role] = sign * tab.data[col]
+        currents = Signals(tab.path, tab.data[tcol], vals)
+        _check_overlap(M, "currents", currents, inputs)
+
     if pose is None and imu is None:
         raise M.err("name", "the experiment has no measurement: give 'pose' and/or 'imu'")
     trajectory = M.get(data, "trajectory", str, "pose" if pose is not None else "imu")
@@ -771,11 +802,11 @@ def load_experiment(path, fmu=None, unknown_keys: str = "error") -> Experiment:
     exp = Experiment(
         meta_path=path, name=name, manoeuvre=manoeuvre, description=description,
         vehicle=vehicle, parameters=params, provenance=provenance, inputs=inputs,
-        input_source=input_source, interpolation=interpolation, pose=pose, imu=imu, truth=truth,
+        input_source=input_source, interpolation=interpolation, pose=pose, imu=imu, currents=currents, truth=truth,
         gravity_included=gravity_included, trajectory=trajectory, reconstruction=recon, gate=gate,
         thresholds=dict(thresholds), acceptance=acc, paper_reference=paper_reference,
-        meta=data, warnings=M.warnings, start_values={**DEFAULT_PARAMETERS, **params},
-        surface_speed=surface)
+        meta=data, warnings=M.warnings, start_values=dict(params),
+        surface_speed=surface, time_offsets=time_offsets)
     if fmu is not None or (surface and r is None):
         check_parameters(exp, fmu)
     return exp

@@ -33,6 +33,7 @@ ROLE_DIMENSIONS = {
     "heading": ("angle",),
     "acceleration": ("acceleration",),
     "gyro": ("angular_velocity",),
+    "current": ("current",),
 }
 
 

@@ -19,7 +19,7 @@ def input_files(paths, experiments, fmu=None, extra=()) -> list:
     out = list(paths) + list(extra) + ([fmu] if fmu else [])
     for e in experiments:
         out.append(e.meta_path)
-        out += [s.file for s in (e.inputs, e.pose, e.imu, e.truth) if s is not None]
+        out += [s.file for s in (e.inputs, e.pose, e.imu, e.currents, e.truth) if s is not None]
     return out
 
 

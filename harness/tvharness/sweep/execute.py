@@ -160,6 +160,18 @@ class Job:
         exps = ",".join(e.digest for e in self.spec.experiments)
         return f"{self.fmu_sha}:{self.case_timeout}:{self.stepping}:{exps}"
 
+    # The two methods a worker calls (locally or on Dask): any job with these methods and
+    # the fields above (fmu_sha, fmu_path, unzip_dir, fmu_bytes, description, key) runs on
+    # the same pools; tvharness.calibrate uses it for its residual evaluations.
+    def make_runner(self, fmu_path, unzip_dir, extracted: bool, description=None) -> "CaseRunner":
+        """The worker's runner for this job (one FMU instance)."""
+        return CaseRunner(fmu_path, self.spec, self.case_timeout, self.stepping, self.outputs,
+                          unzip_dir=unzip_dir, extracted=extracted, description=description)
+
+    def run_chunk(self, runner: "CaseRunner", indices):
+        """One chunk of work on the worker's runner: ``(columns, n)``."""
+        return run_cases(runner, self.spec, indices, self.columns)
+
 
 def _file_sha(path: Path) -> str:
     import hashlib
@@ -196,10 +208,9 @@ def _worker_main(conn, ppid: int) -> None:
         os._exit(0)
     if msg[0] != "job":
         os._exit(1)
-    job: Job = msg[1]
+    job = msg[1]  # a Job, or any job with make_runner/run_chunk (see Job)
     try:
-        runner = CaseRunner(job.fmu_path, job.spec, job.case_timeout, job.stepping, job.outputs,
-                            unzip_dir=job.unzip_dir, extracted=True, description=job.description)
+        runner = job.make_runner(job.fmu_path, job.unzip_dir, True, job.description)
     except BaseException as e:  # noqa: BLE001 - reported to the parent
         try:
             conn.send(("error", _status(e)))
@@ -214,7 +225,7 @@ def _worker_main(conn, ppid: int) -> None:
         if msg[0] == "stop":
             break
         _, cid, indices = msg
-        cols, n = run_cases(runner, job.spec, indices, job.columns)
+        cols, n = job.run_chunk(runner, indices)
         try:
             conn.send(("rows", cid, cols, n))
         except (EOFError, OSError):
@@ -367,25 +378,24 @@ class LocalPool:
 # Dask
 # ---------------------------------------------------------------------------
 
-_RUNNERS: dict[str, tuple[CaseRunner, Any]] = {}
+_RUNNERS: dict[str, tuple[Any, Any]] = {}
 
 
 def loaded_runners() -> int:
-    """How many CaseRunners this process keeps for Dask jobs (one per job)."""
+    """How many runners this process keeps for Dask jobs (one per job)."""
     return len(_RUNNERS)
 
 
-def run_chunk(job: Job, indices: Sequence[int]):
-    """A Dask task: run cases ``indices`` of ``job`` on this process's runner for the job."""
+def run_chunk(job, indices):
+    """A Dask task: run chunk ``indices`` of ``job`` on this process's runner for the job."""
     entry = _RUNNERS.get(job.key)
     if entry is None:
         scratch = Scratch("dask")
         path = scratch.path / f"{job.fmu_sha[:12]}.fmu"
         path.write_bytes(job.fmu_bytes)
-        runner = CaseRunner(path, job.spec, job.case_timeout, job.stepping, job.outputs,
-                            unzip_dir=scratch.path / "fmu")
+        runner = job.make_runner(path, scratch.path / "fmu", False)
         entry = _RUNNERS[job.key] = (runner, scratch)
-    return run_cases(entry[0], job.spec, indices, job.columns)
+    return job.run_chunk(entry[0], indices)
 
 
 def connect(address: str, timeout: float):
@@ -401,12 +411,20 @@ def connect(address: str, timeout: float):
                          f"({type(e).__name__}: {e})") from None
 
 
-def _run_dask(client, job: Job, chunks: Iterator[Sequence[int]], take) -> None:
-    from distributed import as_completed
+class DaskPool:
+    """A job on a ``dask.distributed`` cluster: the job is scattered once, then
+    :meth:`run` sends chunks as tasks as often as needed (the workers keep their runner
+    for the job between calls)."""
 
-    with client:
-        n_threads = sum(client.nthreads().values()) or 1
-        [job_f] = client.scatter([job], broadcast=True, hash=False)
+    def __init__(self, client, job):
+        self.client = client
+        self.n_threads = sum(client.nthreads().values()) or 1
+        [self._job] = client.scatter([job], broadcast=True, hash=False)
+
+    def run(self, chunks: Iterator, take) -> None:
+        from distributed import as_completed
+
+        client = self.client
         futs = as_completed()
         inflight = []
 
@@ -415,12 +433,12 @@ def _run_dask(client, job: Job, chunks: Iterator[Sequence[int]], take) -> None:
                 ch = next(chunks)
             except StopIteration:
                 return False
-            f = client.submit(run_chunk, job_f, ch, pure=False)
+            f = client.submit(run_chunk, self._job, ch, pure=False)
             inflight.append(f)
             futs.add(f)
             return True
 
-        for _ in range(4 * n_threads):
+        for _ in range(4 * self.n_threads):
             if not submit():
                 break
         try:
@@ -432,6 +450,11 @@ def _run_dask(client, job: Job, chunks: Iterator[Sequence[int]], take) -> None:
         except BaseException:
             client.cancel(inflight)
             raise
+
+
+def _run_dask(client, job: Job, chunks: Iterator[Sequence[int]], take) -> None:
+    with client:
+        DaskPool(client, job).run(chunks, take)
 
 
 # ---------------------------------------------------------------------------
