@@ -19,6 +19,7 @@ use crate::model::{CoSimulation, Model};
 use crate::registry;
 use crate::state::{mask, Mask};
 use crate::types::*;
+use crate::start_values as sv_file;
 use crate::uri;
 
 use fmi2Status::{fmi2Error, fmi2OK};
@@ -158,24 +159,60 @@ unsafe fn instantiate_inner<M: CoSimulation>(
     let Some(guid) = opt_str(guid) else {
         return refuse("fmuGUID is NULL or not UTF-8");
     };
-    if guid != M::GUID {
-        return refuse(&format!(
-            "fmuGUID {guid:?} does not match the GUID {:?} this binary was built with \
-             (modelDescription.xml and binary out of step?)",
-            M::GUID
-        ));
+    // The resources folder first: a calibrated FMU keeps its start values
+    // there, and they decide which GUID is right (crate::start_values).
+    let (resource_dir, resource_warning) = match opt_str(resource_location) {
+        None if resource_location.is_null() => (None, Some("fmuResourceLocation is NULL".to_string())),
+        None => (None, Some("fmuResourceLocation is not UTF-8".to_string())),
+        Some(loc) => match uri::resource_path(loc) {
+            Ok(p) => (Some(p), None),
+            Err(e) => (None, Some(e.to_string())),
+        },
+    };
+    let start_values = match resource_dir.as_deref().map(sv_file::load::<M>) {
+        Some(Err(e)) => return refuse(&format!("resources/{}: {e}", sv_file::FILE_NAME)),
+        Some(Ok(sv)) => sv,
+        None => None,
+    };
+    match &start_values {
+        Some(sv) if guid != sv.guid => {
+            return refuse(&format!(
+                "fmuGUID {guid:?} does not match the GUID {:?} of the calibrated modelDescription.xml that \
+                 resources/{} belongs to (modelDescription.xml and resources out of step?)",
+                sv.guid,
+                sv_file::FILE_NAME
+            ))
+        }
+        None if guid != M::GUID => {
+            return refuse(&format!(
+                "fmuGUID {guid:?} does not match the GUID {:?} this binary was built with \
+                 (modelDescription.xml and binary out of step?{})",
+                M::GUID,
+                if resource_dir.is_none() {
+                    " A calibrated FMU also needs fmuResourceLocation, to read its start values."
+                } else {
+                    ""
+                }
+            ))
+        }
+        _ => {}
     }
     let mut inst =
         Instance::<M>::new(&name_c.to_string_lossy(), Sink::Callback { logger, env }, logging_on != fmi2False);
-    match opt_str(resource_location) {
-        None if resource_location.is_null() => {
-            inst.log(fmi2Status::fmi2Warning, CAT_WARNING, "fmi2Instantiate: fmuResourceLocation is NULL")
+    if let Some(w) = resource_warning {
+        inst.log(fmi2Status::fmi2Warning, CAT_WARNING, &format!("fmi2Instantiate: {w}"));
+    }
+    inst.resource_dir = resource_dir;
+    if let Some(sv) = start_values {
+        let n = sv.values.len();
+        if let Err(e) = inst.use_start_values(sv.values) {
+            return refuse(&format!("resources/{}: {e}", sv_file::FILE_NAME));
         }
-        None => inst.log(fmi2Status::fmi2Warning, CAT_WARNING, "fmi2Instantiate: fmuResourceLocation is not UTF-8"),
-        Some(loc) => match uri::resource_path(loc) {
-            Ok(p) => inst.resource_dir = Some(p),
-            Err(e) => inst.log(fmi2Status::fmi2Warning, CAT_WARNING, &format!("fmi2Instantiate: {e}")),
-        },
+        inst.log(
+            fmi2Status::fmi2OK,
+            "logEvents",
+            &format!("fmi2Instantiate: {n} start value(s) from resources/{} (calibrated FMU {guid})", sv_file::FILE_NAME),
+        );
     }
     let p = Box::into_raw(Box::new(inst));
     registry::insert(p as *const Instance<M>);

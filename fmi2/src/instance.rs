@@ -104,6 +104,10 @@ pub struct Instance<M: Model> {
     pub setup: Setup,
     pub name: CString,
     pub resource_dir: Option<PathBuf>,
+    /// Start values over the model's defaults (a calibrated FMU's
+    /// `resources/start_values.toml`, see [`crate::start_values`]), set at
+    /// instantiation and again at every fmi2Reset.
+    start_values: Vec<(&'static Variable, Value)>,
     sink: Sink,
     /// One bit per entry of the model's log categories: on/off.
     logging: u64,
@@ -174,6 +178,7 @@ impl<M: Model> Instance<M> {
             setup: Setup::default(),
             name: c_string(name),
             resource_dir: None,
+            start_values: Vec::new(),
             sink,
             logging,
             cats,
@@ -369,9 +374,29 @@ impl<M: Model> Instance<M> {
 
     /// Back to the state after fmi2Instantiate: a fresh model (start values,
     /// time 0), no experiment setup. Logging settings are kept.
+    /// Make `values` this instance's start values (checked by
+    /// [`crate::start_values::parse`]) and set them now.
+    pub fn use_start_values(&mut self, values: Vec<(&'static Variable, Value)>) -> Result<(), String> {
+        self.start_values = values;
+        self.apply_start_values()
+    }
+
+    fn apply_start_values(&mut self) -> Result<(), String> {
+        for &(var, value) in &self.start_values {
+            self.model.store(var, value).map_err(|e| format!("start value of {}: {}", var.name, e.message()))?;
+        }
+        Ok(())
+    }
+
+    /// The start values that override the model's defaults (empty for a plain FMU).
+    pub fn start_values(&self) -> &[(&'static Variable, Value)] {
+        &self.start_values
+    }
+
     pub fn reset(&mut self) -> fmi2Status {
         self.api("fmi2Reset", mask::FREE_RESET_FMUSTATE, |i| {
             i.model = M::new();
+            i.apply_start_values().map_err(Fail)?;
             i.setup = Setup::default();
             i.strings.clear();
             i.state = State::Instantiated;

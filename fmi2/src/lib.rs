@@ -136,6 +136,7 @@ pub mod instance;
 pub mod model;
 pub mod registry;
 pub mod serial;
+pub mod start_values;
 pub mod state;
 pub mod types;
 pub mod uri;

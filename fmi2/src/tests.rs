@@ -664,3 +664,171 @@ mod live_instances {
         }
     }
 }
+
+/// Start values from the resources folder (a calibrated FMU): the file's
+/// checks, and fmi2Instantiate / fmi2Reset with it (crate::start_values).
+mod start_value_files {
+    use super::Mock;
+    use crate::ffi::*;
+    use crate::model::Model;
+    use crate::start_values::{parse, FILE_NAME};
+    use crate::types::*;
+    use fmi2_description::Value;
+    use std::ffi::{c_char, c_void, CStr, CString};
+    use std::sync::Mutex;
+
+    const CAL: &str = "{calibrated-mock}";
+
+    fn file(body: &str) -> String {
+        format!(
+            "# test\nformat = \"tvharness-start-values/1\"\nguid = \"{CAL}\"\nbase_guid = \"{}\"\n\n[start_values]\n{body}",
+            <Mock as Model>::GUID
+        )
+    }
+
+    #[test]
+    fn a_good_file_gives_typed_checked_values() {
+        let sv = parse::<Mock>(&file("k = 1.5   # a comment\nr = 2\nsolver = 0\nflag = false\n")).unwrap();
+        assert_eq!(sv.guid, CAL);
+        let got: Vec<(&str, Value)> = sv.values.iter().map(|(v, x)| (v.name, *x)).collect();
+        assert_eq!(
+            got,
+            vec![("k", Value::Real(1.5)), ("r", Value::Real(2.0)), ("solver", Value::Integer(0)), ("flag", Value::Boolean(false))]
+        );
+        assert!(parse::<Mock>(&file("")).unwrap().values.is_empty());
+    }
+
+    #[test]
+    fn every_bad_file_is_refused_with_its_line() {
+        let cases: &[(&str, &str)] = &[
+            ("nosuch = 1.0\n", "line 7: this binary has no variable \"nosuch\""),
+            ("X = 1.0\n", "line 7: X is not a parameter"),
+            ("omega_L = 1.0\n", "line 7: omega_L is not a parameter"),
+            ("k = 5.0\n", "line 7: k = 5.0 is outside its declared range [0.5, 2.0]"),
+            ("solver = 0.5\n", "line 7: solver is a Integer parameter"),
+            ("solver = 7\n", "line 7: solver = 7 is outside its declared range"),
+            ("flag = 1\n", "line 7: flag is a Boolean parameter"),
+            ("k = 1.0\nk = 1.1\n", "line 8: k given twice"),
+            ("k = inf\n", "line 7: \"inf\" is not a number"),
+            ("k = nan\n", "line 7: \"nan\" is not a number"),
+            ("k = 1_0\n", "line 7: \"1_0\" is not a number"),
+            ("k = \"1.0\n", "line 7: a string without its closing quote"),
+            ("k =\n", "line 7: a key without a value"),
+            ("k 1.0\n", "line 7: expected key = value"),
+            ("[other]\n", "line 7: unknown table [other]"),
+            ("[start_values]\n", "line 7: [start_values] given twice"),
+        ];
+        for (body, want) in cases {
+            let e = parse::<Mock>(&file(body)).unwrap_err();
+            assert!(e.contains(want), "{body:?}: {e:?} lacks {want:?}");
+        }
+        let base = <Mock as Model>::GUID;
+        let heads: &[(String, &str)] = &[
+            (format!("guid = \"{CAL}\"\nbase_guid = \"{base}\"\n"), "no format line"),
+            (format!("format = \"x/1\"\nguid = \"{CAL}\"\nbase_guid = \"{base}\"\n"), "format is \"x/1\""),
+            (format!("format = \"tvharness-start-values/1\"\nbase_guid = \"{base}\"\n"), "no guid"),
+            (format!("format = \"tvharness-start-values/1\"\nguid = \"{CAL}\"\n"), "no base_guid"),
+            (format!("format = \"tvharness-start-values/1\"\nguid = \"{CAL}\"\nbase_guid = \"{{other}}\"\n"),
+             "written for the binary with GUID {other}"),
+            (format!("format = \"tvharness-start-values/1\"\nguid = \"{base}\"\nbase_guid = \"{base}\"\n"),
+             "its guid is the binary's own GUID"),
+            (format!("format = \"tvharness-start-values/1\"\nguid = 3\n"), "line 2: guid must be a \"string\""),
+            (format!("colour = \"red\"\n"), "line 1: unknown key \"colour\" before [start_values]"),
+        ];
+        for (text, want) in heads {
+            let e = parse::<Mock>(text).unwrap_err();
+            assert!(e.contains(want), "{text:?}: {e:?} lacks {want:?}");
+        }
+    }
+
+    static LOG: Mutex<Vec<String>> = Mutex::new(Vec::new());
+    /// The two instance tests share LOG: one at a time.
+    static SERIAL: Mutex<()> = Mutex::new(());
+
+    unsafe extern "C" fn record(_: *mut c_void, _: *const c_char, _: fmi2Status, _: *const c_char, _: *const c_char, msg: *const c_char) {
+        LOG.lock().unwrap().push(CStr::from_ptr(msg).to_string_lossy().into_owned());
+    }
+    type Fixed6 = unsafe extern "C" fn(*mut c_void, *const c_char, fmi2Status, *const c_char, *const c_char, *const c_char);
+
+    fn callbacks() -> fmi2CallbackFunctions {
+        fmi2CallbackFunctions {
+            // SAFETY: the layer always calls the logger with the format "%s" and one string.
+            logger: Some(unsafe { std::mem::transmute::<Fixed6, fmi2CallbackLogger>(record) }),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        }
+    }
+
+    fn dir_with(name: &str, text: Option<&str>) -> (std::path::PathBuf, CString) {
+        let d = std::env::temp_dir().join(format!("fmi2-start-values-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        if let Some(t) = text {
+            std::fs::write(d.join(FILE_NAME), t).unwrap();
+        }
+        let uri = CString::new(format!("file://{}", d.display())).unwrap();
+        (d, uri)
+    }
+
+    unsafe fn inst(guid: &str, uri: Option<&CString>, cb: &fmi2CallbackFunctions) -> fmi2Component {
+        let g = CString::new(guid).unwrap();
+        instantiate::<Mock>(c"sv".as_ptr(), 1, g.as_ptr(), uri.map_or(std::ptr::null(), |u| u.as_ptr()), cb, 0, 0)
+    }
+
+    fn k_of(c: fmi2Component) -> f64 {
+        let mut x = f64::NAN;
+        assert_eq!(unsafe { get_real::<Mock>(c, &101, 1, &mut x) }, fmi2Status::fmi2OK);
+        x
+    }
+
+    #[test]
+    fn a_calibrated_fmu_starts_and_resets_at_its_values_and_refuses_the_wrong_guid() {
+        let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let cb = callbacks();
+        let (d, uri) = dir_with("good", Some(&file("k = 1.5\n")));
+        unsafe {
+            let c = inst(CAL, Some(&uri), &cb);
+            assert!(!c.is_null(), "{:?}", LOG.lock().unwrap());
+            assert_eq!(k_of(c), 1.5, "the start value without any set-up call");
+            assert_eq!(set_real::<Mock>(c, &101, 1, &0.75), fmi2Status::fmi2OK);
+            assert_eq!(k_of(c), 0.75);
+            assert_eq!(reset::<Mock>(c), fmi2Status::fmi2OK);
+            assert_eq!(k_of(c), 1.5, "fmi2Reset goes back to the calibrated start value");
+            free_instance::<Mock>(c);
+
+            LOG.lock().unwrap().clear();
+            assert!(inst(<Mock as Model>::GUID, Some(&uri), &cb).is_null(), "the binary's own GUID with the file");
+            let log = LOG.lock().unwrap().join("\n");
+            assert!(log.contains("does not match the GUID \"{calibrated-mock}\" of the calibrated"), "{log}");
+            drop(log);
+
+            LOG.lock().unwrap().clear();
+            assert!(inst(CAL, None, &cb).is_null(), "the calibrated GUID without a resource location");
+            let log = LOG.lock().unwrap().join("\n");
+            assert!(log.contains("also needs fmuResourceLocation"), "{log}");
+        }
+        let _ = std::fs::remove_dir_all(d);
+    }
+
+    #[test]
+    fn a_plain_fmu_is_unchanged_and_a_bad_file_refuses_the_instance() {
+        let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let cb = callbacks();
+        let (d, uri) = dir_with("plain", None);
+        let (d2, bad) = dir_with("bad", Some(&file("k = 5.0\n")));
+        unsafe {
+            let c = inst(<Mock as Model>::GUID, Some(&uri), &cb);
+            assert!(!c.is_null());
+            assert_eq!(k_of(c), 1.0);
+            free_instance::<Mock>(c);
+            LOG.lock().unwrap().clear();
+            assert!(inst(CAL, Some(&bad), &cb).is_null());
+            let log = LOG.lock().unwrap().join("\n");
+            assert!(log.contains("resources/start_values.toml: line 7: k = 5.0 is outside its declared range"), "{log}");
+        }
+        let _ = std::fs::remove_dir_all(d);
+        let _ = std::fs::remove_dir_all(d2);
+    }
+}

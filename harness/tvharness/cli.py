@@ -23,10 +23,12 @@ from .errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, InputError
 REPORT_BUGS_TO = ("the TrackedVehicle project's issue tracker (with the command line, the "
                   "message and the traceback below)")
 
-from . import bench, borealtc, generate, imports, manoeuvres, sweep, validate
+from . import bench, borealtc, export, generate, imports, manoeuvres, sweep, validate
+from .calibrate import cli as calibrate
 
 MODULES = {"manoeuvres": manoeuvres, "validate": validate, "generate": generate,
-           "borealtc": borealtc, "sweep": sweep, "bench": bench, "import": imports}
+           "borealtc": borealtc, "sweep": sweep, "bench": bench, "import": imports,
+           "calibrate": calibrate, "export-fmu": export}
 SUBCOMMANDS = list(MODULES)
 
 

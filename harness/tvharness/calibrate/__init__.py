@@ -1,0 +1,2 @@
+"""``tvharness calibrate``: fit the FMU's parameters to recorded runs (docs/calibration.md)."""
+from .spec import CalibSpec, SpecError, load_spec  # noqa: F401

@@ -1,0 +1,94 @@
+"""``tvharness calibrate SPEC --fmu F --out DIR``: the command line (see run.py for the exit codes)."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import sys
+
+from ..errors import EXIT_INTERRUPTED
+
+
+def _workers(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= v <= 256:
+        raise argparse.ArgumentTypeError(f"{v} is not in [0, 256]")
+    return v
+
+
+def _seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number of seconds > 0")
+    return v
+
+
+def add_parser(sub):
+    p = sub.add_parser("calibrate", help="fit the FMU's parameters to recorded runs; cross-validate against "
+                                         "kinematic models on held-out runs; write DIR/params.toml and report.html",
+                       description=__doc__)
+    p.add_argument("spec", help="calibration definition (.toml or .json; docs/calibration.md); the minimal one is "
+                                "experiments = [\"run1.json\", \"run2.json\"]")
+    p.add_argument("--fmu", default=os.environ.get("TV_FMU", "dist/TrackedVehicle.fmu"))
+    p.add_argument("--out", required=True, help="output folder: a new one, or an earlier output of calibrate "
+                                                "(replaced as a whole, only when complete)")
+    p.add_argument("--workers", type=_workers, default=None,
+                   help="local worker processes for the simulations (default: CPU count; 0 = this process)")
+    p.add_argument("--scheduler", default=None, help="a dask.distributed scheduler instead, e.g. tcp://host:8786")
+    p.add_argument("--scheduler-timeout", type=_seconds, default=10.0)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=main)
+
+
+def _on_sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(args) -> int:
+    from .report import table_markdown  # noqa: F401 (import errors at start, not at the end)
+    from .run import calibrate
+
+    old = None
+    try:
+        old = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:
+        pass
+    try:
+        o = calibrate(args.spec, args.fmu, args.out, workers=args.workers, scheduler=args.scheduler,
+                      connect_timeout=args.scheduler_timeout, progress=not args.no_progress,
+                      log=lambda m: print(m, file=sys.stderr))
+    except KeyboardInterrupt:
+        print("calibrate: interrupted before a point was evaluated; nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+    s = o.summary
+    fit = o.fit
+    print(f"calibrate: {fit.status}: {fit.message}")
+    print("fitted: " + ", ".join(f"{k} = {v:.5g}" for k, v in fit.theta.items()))
+    for w in s["statistics"].get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
+    tg = s["targets"]
+    m = tg["median_rmse_yaw_rate"]
+    if tg["held_out_runs"]:
+        print(f"held out ({len(tg['held_out_runs'])} runs), median yaw-rate RMSE: kinematic {m['kinematic']:.4f}, "
+              f"B_eff {m['B_eff']:.4f}, FMU default {m['FMU default']:.4f}, FMU calibrated "
+              f"{m['FMU calibrated']:.4f} rad/s: calibrated / B_eff = {tg['ratio_to_B_eff']:.3f} "
+              f"({'meets' if tg['yaw_target_met'] else 'does NOT meet'} the 0.9 target); median current R² "
+              f"{tg['median_r2_current']:.3f}")
+    print(f"no dead zone: {'yes' if tg['no_dead_zone'] else 'NO'} (steady yaw rate strictly monotonic in dv)")
+    print(f"{s['evaluations']} evaluations, {s['simulations']} simulations, {s['wall_s']:.1f} s ({s['where']})")
+    print(f"report: {o.out / 'report.html'}; parameters: {o.out / 'params.toml'}")
+    if o.code == 1:
+        print(f"calibrate: the fit {fit.status}: the best point is saved in {o.out} (marked so)", file=sys.stderr)
+    if o.code == EXIT_INTERRUPTED:
+        print(f"calibrate: interrupted: the best point so far is saved in {o.out} (marked so)", file=sys.stderr)
+    return o.code

@@ -1,0 +1,516 @@
+"""The calibration's output folder: params.toml, report.html, summary.json, table.md/csv, plots.
+
+Written through :func:`tvharness.report.write_folder` (into a temporary folder, moved
+into place when complete; only an earlier output of ``calibrate`` is ever replaced).
+"""
+from __future__ import annotations
+
+import csv
+import html
+import io
+import json
+import math
+from pathlib import Path
+from urllib.parse import quote
+
+import numpy as np
+
+from .. import baselines as bl
+from ..experiment import file_stem
+from . import params as pfile
+from .spec import SIGNALS
+
+SUMMARY_FORMAT = "tvharness-calibration/1"
+#: the target of issue 10: held-out yaw-rate RMSE of the calibrated FMU <= this x B_eff's (median)
+TARGET_RATIO = 0.9
+METRIC_HEADS = {"rmse_yaw_rate": "yaw-rate RMSE [rad/s]", "rmse_heading": "heading RMSE [rad]",
+                "final_heading_error": "final heading error [rad]", "rmse_ay": "a_y RMSE [m/s²]",
+                "rmse_current": "current RMSE [A]", "r2_current": "current R²"}
+
+
+def _e(x) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _f(v, digits=4) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return str(v)
+    if not math.isfinite(x):
+        return "–"
+    return f"{x:.{digits}g}"
+
+
+def _median(xs):
+    xs = [x for x in xs if x is not None and math.isfinite(x)]
+    return float(np.median(xs)) if xs else math.nan
+
+
+def fmu_guid(fmu) -> str:
+    from fmpy import read_model_description
+
+    return read_model_description(str(fmu)).guid
+
+
+def targets(ctx) -> dict:
+    """The issue's targets on the held-out runs: yaw-rate ratio to B_eff, no dead zone, currents."""
+    test = [r.name for r in ctx["test"]]
+    sc = ctx["scores"]
+    cal = _median([sc[n].get("FMU calibrated", {}).get("rmse_yaw_rate", math.nan) for n in test])
+    beff = _median([sc[n].get("B_eff", {}).get("rmse_yaw_rate", math.nan) for n in test])
+    r2 = _median([sc[n].get("FMU calibrated", {}).get("r2_current", math.nan) for n in test])
+    ratio = cal / beff if math.isfinite(cal) and math.isfinite(beff) and beff > 0 else math.nan
+    return {"held_out_runs": test,
+            "median_rmse_yaw_rate": {"FMU calibrated": cal, "B_eff": beff,
+                                     "FMU default": _median([sc[n].get("FMU default", {}).get("rmse_yaw_rate",
+                                                                                              math.nan) for n in test]),
+                                     "kinematic": _median([sc[n]["kinematic"]["rmse_yaw_rate"] for n in test])},
+            "ratio_to_B_eff": ratio, "target_ratio": TARGET_RATIO,
+            "yaw_target_met": bool(math.isfinite(ratio) and ratio <= TARGET_RATIO),
+            "no_dead_zone": bool(ctx["steady"]["passed"]),
+            "median_r2_current": r2}
+
+
+def _params_doc(ctx) -> tuple[dict, dict]:
+    fit, spec, st = ctx["fit"], ctx["spec"], ctx["fit"].stats
+    guid = fmu_guid(ctx["fmu"])
+    fitted = {}
+    for f in spec.free:
+        j = st["names"].index(f.name) if st.get("names") else None
+        se = st["std_error"][j] if j is not None else math.nan
+        ci = st["ci95"][j] if j is not None else (math.nan, math.nan)
+        fitted[f.name] = pfile.Inline(value=fit.theta[f.name], std_error=se, ci95=[ci[0], ci[1]],
+                                      bounds=[f.lo, f.hi], start=f.start, unit=f.unit or "",
+                                      at_bound=f.name in st.get("at_bound", []))
+    doc = {"format": pfile.FORMAT}
+    doc["parameters"] = dict(sorted(ctx["param_file"].items()))
+    doc["fitted"] = fitted
+    if fit.current_model is not None:
+        doc["current_model"] = {"a0": fit.current_model[0], "a1": fit.current_model[1], "unit_a0": "A",
+                                "unit_a1": "A/N", "model": "I = a0 + a1 * |F_T| per track"}
+    offs = {r.name: pfile.Inline(file=r.file_offsets.get("pro", sum(r.file_offsets.values())),
+                                 fitted=fit.offsets.get(r.name, 0.0)) for r in ctx["train"]}
+    doc["time_offsets"] = {"mode": spec.offset_mode, **offs}
+    b = ctx["baselines"]
+    doc["baselines"] = {"B": ctx["B"], "B_eff": b["B_eff"], "icr": pfile.Inline(b["icr"]),
+                        "note": "kinematic models fitted on the same training runs (tvharness.baselines)"}
+    corr = st.get("correlation") or []
+    prov = {
+        "date": ctx["date"], "status": fit.status, "message": fit.message,
+        "fmu": str(ctx["fmu"]), "fmu_guid": guid, "fmu_sha256": _sha(ctx["fmu"]),
+        "spec": str(spec.path), "spec_sha256": _sha(spec.path),
+        "objective": pfile.Inline(signals=dict(spec.objective), loss=spec.loss, f_scale=spec.f_scale,
+                                  sample_hz=spec.sample_hz, scales={k: SIGNALS[k][0] for k in spec.objective}),
+        "fit": pfile.Inline(method=spec.method, starts=spec.starts, max_nfev=spec.max_nfev, seed=spec.seed),
+        "cost": fit.cost, "cost_at_start": fit.cost0, "evaluations": fit.evaluations,
+        "simulations": fit.simulations, "wall_s": round(ctx["wall_s"], 2),
+        "training": [{"name": r.name, "metadata": _rel(r.meta_path, spec.path), "sha256": r.digest,
+                      "duration_s": round(r.duration, 2)} for r in ctx["train"]],
+        "test": [{"name": r.name, "metadata": _rel(r.meta_path, spec.path), "sha256": r.digest,
+                  "duration_s": round(r.duration, 2)} for r in ctx["test"]],
+        "correlation": {"names": st.get("names", []), "matrix": [[round(x, 4) if math.isfinite(x) else x
+                                                                 for x in row] for row in corr]},
+        "autocorrelation_inflation": st.get("autocorrelation_inflation", math.nan),
+        "warnings": st.get("warnings", []),
+    }
+    if not prov["test"]:
+        del prov["test"]
+    doc["provenance"] = prov
+    comments = {
+        "": (f"tvharness-params/1: a calibration by `tvharness calibrate` ({ctx['date']}).\n"
+             "[parameters] alone reproduces the calibrated model (start values over the FMU's);\n"
+             "the other tables are results and provenance."),
+        "parameters": "every parameter that differs from the FMU's start value (vehicle, fixed, fitted)",
+        "fitted": "standard errors from the Jacobian (inflated for autocorrelated residuals); 95 % = +-1.96 se",
+    }
+    return doc, comments
+
+
+def _rel(path, spec_path) -> str:
+    """A run's metadata path as the definition names it (relative to the definition's folder)."""
+    import os
+    return os.path.relpath(Path(path).resolve(), Path(spec_path).resolve().parent)
+
+
+def _sha(path) -> str:
+    import hashlib
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _rows(ctx) -> list[dict]:
+    out = []
+    for r in ctx["train"] + ctx["test"]:
+        role = "train" if r in ctx["train"] else "test"
+        for m in bl.MODELS:
+            s = ctx["scores"][r.name].get(m)
+            if s is None:
+                continue
+            out.append({"run": r.name, "role": role, "model": m, **{k: s[k] for k in bl.METRICS}})
+    return out
+
+
+def table_markdown(ctx) -> str:
+    rows = _rows(ctx)
+    h = ["| run | role | model | " + " | ".join(METRIC_HEADS[k] for k in bl.METRICS) + " |",
+         "|---|---|---|" + "---|" * len(bl.METRICS)]
+    for r in rows:
+        h.append(f"| {r['run']} | {r['role']} | {r['model']} | " + " | ".join(_f(r[k]) for k in bl.METRICS) + " |")
+    return "\n".join(h) + "\n"
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+STYLE = {"measured": dict(color="0.45", lw=0.9), "kinematic": dict(color="tab:green", lw=0.8, ls=":"),
+         "B_eff": dict(color="tab:blue", lw=1.0, ls="--"), "ICR": dict(color="tab:cyan", lw=0.8, ls="-."),
+         "FMU default": dict(color="tab:orange", lw=0.9, ls=":"), "FMU calibrated": dict(color="tab:red", lw=1.2)}
+
+
+def plot_run(path, ctx, run):
+    plt = _plt()
+    pr = ctx["preds"][run.name]
+    sc = ctx["scores"][run.name]
+    t = run.t - run.t[0]
+    has_i = "current_L" in run.meas and "current_L" in pr.get("FMU calibrated", {})
+    n = 4 if has_i else 3
+    fig, axs = plt.subplots(n, 1, figsize=(10, 2.1 * n + 0.4), sharex=True)
+    ax = axs[0]
+    ax.plot(t, run.meas["yaw_rate"], label="gyro", **STYLE["measured"])
+    for m in ("B_eff", "FMU default", "FMU calibrated"):
+        if m in pr:
+            ax.plot(t, pr[m]["yaw_rate"], label=f"{m} (RMSE {sc[m]['rmse_yaw_rate']:.3f})", **STYLE[m])
+    ax.set_ylabel("yaw rate [rad/s]")
+    lo, hi = np.percentile(run.meas["yaw_rate"], [0.5, 99.5])
+    span = max(hi - lo, 0.05)
+    ax.set_ylim(lo - 0.5 * span, hi + 0.5 * span)
+    ax.legend(fontsize=7, loc="upper right", ncol=2)
+    ax.set_title(f"{run.name} ({'training' if run in ctx['train'] else 'held out'})", fontsize=10)
+    ax = axs[1]
+    ax.plot(t, run.meas["heading"], label="integrated gyro", **STYLE["measured"])
+    for m in ("kinematic", "B_eff", "FMU default", "FMU calibrated"):
+        if m in pr:
+            ax.plot(t, pr[m]["psi"], label=f"{m} (RMSE {sc[m]['rmse_heading']:.3f}, final "
+                                           f"{sc[m]['final_heading_error']:.3f})", **STYLE[m])
+    ax.set_ylabel("heading change [rad]\n(not wrapped)")
+    h = run.meas["heading"]
+    span = max(np.ptp(h), 0.2)
+    ax.set_ylim(h.min() - 0.6 * span, h.max() + 0.6 * span)
+    ax.legend(fontsize=7, loc="upper left", ncol=2)
+    k = 2
+    if has_i:
+        ax = axs[2]
+        p = pr["FMU calibrated"]
+        ax.plot(t, run.meas["current_L"], color="tab:purple", lw=0.7, alpha=0.6, label="left measured")
+        ax.plot(t, run.meas["current_R"], color="tab:brown", lw=0.7, alpha=0.6, label="right measured")
+        ax.plot(t, p["current_L"], color="tab:purple", lw=1.3, label="left, calibrated FMU")
+        ax.plot(t, p["current_R"], color="tab:brown", lw=1.3, label="right, calibrated FMU")
+        ax.set_ylabel("motor current [A]")
+        ax.set_title(f"calibrated FMU's track forces through the current model: RMSE "
+                     f"{sc['FMU calibrated']['rmse_current']:.2f} A, R² {sc['FMU calibrated']['r2_current']:.2f}",
+                     fontsize=8)
+        ax.legend(fontsize=7, loc="upper right", ncol=4)
+        k = 3
+    ax = axs[k]
+    for m in ("B_eff", "FMU calibrated"):
+        if m in pr:
+            ax.plot(t, pr[m]["yaw_rate"] - run.meas["yaw_rate"], label=f"{m} − gyro", **STYLE[m])
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_ylabel("yaw-rate residual\n[rad/s]")
+    ax.set_xlabel(f"time from {run.t[0]:.2f} s [s]")
+    ax.legend(fontsize=7, loc="upper right")
+    for a in axs:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_steady(path, ctx):
+    plt = _plt()
+    st, st0 = ctx["steady"], ctx["steady_default"]
+    dv = np.array(st["dv"])
+    fig, axs = plt.subplots(1, len(st["speeds"]), figsize=(10, 3.4))
+    for ax, u in zip(np.atleast_1d(axs), st["speeds"]):
+        ax.plot(dv, dv / ctx["B"], **STYLE["kinematic"], label=f"kinematic, B = {ctx['B']:.3g} m")
+        beff = ctx["baselines"]["B_eff"]
+        if math.isfinite(beff):
+            ax.plot(dv, dv / beff, **STYLE["B_eff"], label=f"B_eff = {beff:.3g} m")
+        ax.plot(dv, st0["curves"][str(u)], marker="o", ms=2, color=STYLE["FMU default"]["color"], lw=0.9,
+                ls=":", label="FMU default")
+        ax.plot(dv, st["curves"][str(u)], marker="o", ms=2.5, color="tab:red", lw=1.2,
+                label=f"FMU calibrated ({'monotonic' if st['monotonic'][str(u)] else 'NOT monotonic'})")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.axvline(0, color="k", lw=0.5)
+        ax.set_title(("pivot turn" if u == 0 else f"moving at {u:g} m/s") + ": steady yaw rate", fontsize=9)
+        ax.set_xlabel("track-speed difference v_R − v_L [m/s]")
+        ax.set_ylabel("yaw rate after 30 s [rad/s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+CSS = """
+body{font-family:sans-serif;max-width:1240px;margin:0 auto;padding:0 12px;box-sizing:border-box}
+table{border-collapse:collapse;max-width:100%;margin:4px 0 10px 0}
+td,th{border:1px solid #ccc;padding:3px 5px;font-size:12px;vertical-align:top;overflow-wrap:anywhere}
+th{background:#f4f4f4;font-weight:600}td.num{text-align:right;white-space:nowrap}
+td.best{background:#c8f0c8}td.worse{background:#f8dede}tr.test td.role{background:#dcdcf8}
+.FAIL{color:#b00;font-weight:bold}.ok{color:#070;font-weight:bold}.warn{color:#8a5a00}
+img.fig{max-width:100%;height:auto}pre{white-space:pre-wrap;font-size:11px;background:#f8f8f8;padding:6px}
+"""
+
+
+def _html(ctx, summ, figs) -> str:
+    fit, spec, st, tg = ctx["fit"], ctx["spec"], ctx["fit"].stats, summ["targets"]
+    h = ["<!doctype html><html><head><meta charset='utf-8'>"
+         "<meta name='viewport' content='width=device-width, initial-scale=1'>"
+         "<title>TrackedVehicle calibration</title>", f"<style>{CSS}</style></head><body>",
+         "<h1>TrackedVehicle FMU calibration</h1>"]
+    cls = "ok" if fit.status == "converged" else "FAIL"
+    h.append(f"<p>Definition: {_e(spec.path)}. FMU: {_e(ctx['fmu'])} (GUID {_e(summ['fmu_guid'])}). "
+             f"Status: <span class='{cls}'>{_e(fit.status)}</span> ({_e(fit.message)}). Robust cost "
+             f"{_f(fit.cost0)} at the start → {_f(fit.cost)}; {fit.evaluations} residual evaluations, "
+             f"{fit.simulations} simulations ({fit.failed_simulations} failed) on {_e(ctx['where'])}; "
+             f"{ctx['wall_s']:.1f} s in all. Files: <a href='params.toml'>params.toml</a>, "
+             "<a href='summary.json'>summary.json</a>, <a href='table.md'>table.md</a>, "
+             "<a href='table.csv'>table.csv</a>.</p>")
+    if ctx["interrupted"]:
+        h.append("<p class='FAIL'>Interrupted: the parameters are the best point evaluated before the "
+                 "interruption, not a converged fit.</p>")
+    # targets
+    m = tg["median_rmse_yaw_rate"]
+    h.append("<h2>Held-out runs: the targets</h2>")
+    if tg["held_out_runs"]:
+        ok = tg["yaw_target_met"]
+        h.append(f"<p>Median yaw-rate RMSE over the {len(tg['held_out_runs'])} held-out run(s): calibrated FMU "
+                 f"{_f(m['FMU calibrated'])} rad/s, B_eff kinematic {_f(m['B_eff'])} rad/s (fitted on the same "
+                 f"training runs), ratio <b>{_f(tg['ratio_to_B_eff'], 3)}</b> (target ≤ {TARGET_RATIO}): "
+                 f"<span class='{'ok' if ok else 'FAIL'}'>{'met' if ok else 'NOT met'}</span>. "
+                 f"FMU default {_f(m['FMU default'])}, ideal kinematic {_f(m['kinematic'])}. "
+                 f"Median R² of the motor currents (calibrated FMU, current model from the training runs): "
+                 f"{_f(tg['median_r2_current'], 3)} (no kinematic model predicts currents).</p>")
+    else:
+        h.append("<p class='warn'>No held-out runs (<code>test = [...]</code>): only the training fit is "
+                 "shown, which says nothing about runs the model has not seen.</p>")
+    dz = ctx["steady"]
+    h.append(f"<p>No dead zone: the steady yaw rate of the calibrated parameters is "
+             f"<span class='{'ok' if dz['passed'] else 'FAIL'}'>{'strictly monotonic' if dz['passed'] else 'NOT strictly monotonic'}"
+             f"</span> in v_R − v_L through zero at every speed checked "
+             f"({', '.join(('pivot' if u == 0 else f'{u:g} m/s') + ': ' + ('yes' if dz['monotonic'][str(u)] else 'no') for u in dz['speeds'])}; "
+             f"{len(dz['dv'])} differences from {min(dz['dv']):g} to {max(dz['dv']):g} m/s, smallest ±1 mm/s; "
+             f"smallest step {_f(dz['min_step'], 3)} rad/s).</p>")
+    h.append(f"<p><img class='fig' src='{_e(figs['steady'])}' alt='steady yaw rate against the track-speed "
+             "difference'></p>")
+    # cross-validation tables
+    h.append("<h2>Cross-validation: every model, fitted on the training runs only</h2>")
+    h.append("<p>Kinematic: (v_R − v_L)/B with B = 2b; B_eff: fitted effective track width; ICR: Mandow et al. "
+             "(2007), instantaneous centres of rotation fitted on the training runs (its yaw rate and heading are "
+             "those of a B_eff model: it differs in a_y); FMU default: the experiments' own parameters "
+             "(tvharness/borealtc.py: documented guesses); FMU calibrated: this fit. Heading: the change from "
+             "the first sample, never wrapped. Green: the best model of the row; red: the calibrated FMU where a "
+             "kinematic model beats it.</p>")
+    runs = ctx["train"] + ctx["test"]
+    for metric in bl.METRICS:
+        h.append(f"<h3>{_e(METRIC_HEADS[metric])}</h3><table><tr><th>run</th><th>role</th>" +
+                 "".join(f"<th>{_e(mm)}</th>" for mm in bl.MODELS) + "</tr>")
+        for r in runs:
+            sc = ctx["scores"][r.name]
+            vals = {mm: sc[mm][metric] for mm in bl.MODELS if mm in sc}
+            fin = {k: v for k, v in vals.items() if math.isfinite(v)}
+            best = (max if metric == "r2_current" else min)(fin, key=fin.get) if fin else None
+            role = "train" if r in ctx["train"] else "test"
+            cells = []
+            for mm in bl.MODELS:
+                v = vals.get(mm, math.nan)
+                c = "num"
+                if mm == best:
+                    c += " best"
+                elif mm == "FMU calibrated" and metric != "r2_current" and math.isfinite(v) and any(
+                        fin.get(k, math.inf) < v for k in ("kinematic", "B_eff", "ICR")):
+                    c += " worse"
+                cells.append(f"<td class='{c}'>{_e(_f(v))}</td>")
+            h.append(f"<tr class='{role}'><td>{_e(r.name)}</td><td class='role'>{role}</td>" + "".join(cells) + "</tr>")
+        if ctx["test"]:
+            meds = [_median([ctx["scores"][r.name].get(mm, {}).get(metric, math.nan) for r in ctx["test"]])
+                    for mm in bl.MODELS]
+            h.append("<tr><td><b>median, held out</b></td><td></td>" +
+                     "".join(f"<td class='num'><b>{_e(_f(v))}</b></td>" for v in meds) + "</tr>")
+        h.append("</table>")
+    losses = summ["where_it_loses"]
+    if losses:
+        h.append("<h3>Where the calibrated FMU loses</h3><ul>" + "".join(f"<li>{_e(x)}</li>" for x in losses) +
+                 "</ul>")
+    # parameters
+    h.append("<h2>Parameters</h2><table><tr><th>parameter</th><th>unit</th><th>start</th><th>fitted</th>"
+             "<th>std error</th><th>95 % interval</th><th>bounds</th><th>note</th></tr>")
+    for f in spec.free:
+        fv = summ["parameters"][f.name]
+        note = "at its bound" if fv["at_bound"] else ""
+        h.append(f"<tr><td>{_e(f.name)}</td><td>{_e(f.unit or '')}</td><td class='num'>{_e(_f(f.start))}</td>"
+                 f"<td class='num'><b>{_e(_f(fv['value']))}</b></td><td class='num'>{_e(_f(fv['std_error'], 2))}</td>"
+                 f"<td class='num'>{_e(_f(fv['ci95'][0]))} … {_e(_f(fv['ci95'][1]))}</td>"
+                 f"<td class='num'>{_e(_f(f.lo))} … {_e(_f(f.hi))}</td><td class='warn'>{_e(note)}</td></tr>")
+    h.append("</table>")
+    for off in summ["time_offsets"].items():
+        pass
+    if spec.offset_mode == "fit":
+        h.append("<p>Fitted time offsets of the training runs' inputs (on top of their files'): " +
+                 ", ".join(f"{_e(k)} {v:+.3f} s" for k, v in ctx["fit"].offsets.items()) + ".</p>")
+    if fit.current_model is not None:
+        h.append(f"<p>Current model (fitted on the training runs): I = {fit.current_model[0]:.3f} A + "
+                 f"{fit.current_model[1]:.4f} A/N · |F_T| per track.</p>")
+    h.append(f"<p>Standard errors from the Jacobian at the optimum, s² (JᵀJ)⁻¹, inflated by "
+             f"{_f(st.get('autocorrelation_inflation'), 3)} for the residuals' autocorrelation "
+             f"(the samples are {1 / spec.sample_hz:g} s apart); condition number of JᵀJ "
+             f"{_f(st.get('condition_number'), 3)}.</p>")
+    names = st.get("names", [])
+    corr = st.get("correlation", [])
+    if names and corr:
+        h.append("<h3>Correlation matrix</h3><table><tr><th></th>" + "".join(f"<th>{_e(n)}</th>" for n in names) +
+                 "</tr>")
+        for n, row in zip(names, corr):
+            cells = []
+            for x in row:
+                bad = math.isfinite(x) and abs(x) > 0.95 and abs(x) < 0.99999
+                cells.append(f"<td class='num{' worse' if bad else ''}'>{_e(_f(x, 3))}</td>")
+            h.append(f"<tr><th>{_e(n)}</th>" + "".join(cells) + "</tr>")
+        h.append("</table>")
+    if st.get("warnings"):
+        h.append("<p class='warn'>Identifiability:</p><ul class='warn'>" +
+                 "".join(f"<li>{_e(w)}</li>" for w in st["warnings"]) + "</ul>")
+    if fit.starts:
+        h.append("<h3>Starts</h3><table><tr><th>#</th><th>start</th><th>cost</th><th>status</th><th>evaluations</th></tr>")
+        for i, s in enumerate(fit.starts):
+            h.append(f"<tr><td>{i + 1}</td><td>{_e(', '.join(f'{k} {_f(v, 3)}' for k, v in s['start'].items()))}</td>"
+                     f"<td class='num'>{_e(_f(s['cost']))}</td><td>{_e(s['status'])}</td><td class='num'>{s['nfev']}</td></tr>")
+        h.append("</table>")
+    if fit.global_stage:
+        g = fit.global_stage
+        h.append(f"<p>Global stage (differential evolution): cost {_f(g['cost'])} after {g['generations']} "
+                 f"generations of {g['population']}, {g['evaluations']} evaluations ({_e(g['message'])}).</p>")
+    # per run
+    h.append("<h2>Runs</h2>")
+    for r in runs:
+        role = "training" if r in ctx["train"] else "held out"
+        h.append(f"<h3 id='{_e(quote(file_stem(r.name)))}'>{_e(r.name)} ({role})</h3>")
+        h.append(f"<p>{_e(r.meta_path)}: {r.duration:.1f} s compared; time offsets of its files: "
+                 f"{_e(', '.join(f'{k} {v:+.2f} s' for k, v in r.file_offsets.items()) or 'none')}"
+                 f"{'; fitted on top: ' + format(ctx['fit'].offsets[r.name], '+.3f') + ' s' if r.name in ctx['fit'].offsets else ''}.</p>")
+        for w in r.warnings:
+            h.append(f"<p class='warn'>{_e(w)}</p>")
+        h.append(f"<p><img class='fig' src='{_e(quote(figs[r.name]))}' alt='signals of {_e(r.name)}'></p>")
+    h.append("<h2>Definition</h2><pre>" + _e(spec.text) + "</pre>")
+    h.append("</body></html>")
+    return "\n".join(h)
+
+
+def where_it_loses(ctx) -> list[str]:
+    out = []
+    for r in ctx["test"] + ctx["train"]:
+        sc = ctx["scores"][r.name]
+        c = sc.get("FMU calibrated")
+        if c is None:
+            out.append(f"{r.name}: the calibrated FMU could not run it")
+            continue
+        for metric in ("rmse_yaw_rate", "rmse_heading", "final_heading_error"):
+            better = [(k, sc[k][metric]) for k in ("kinematic", "B_eff") if k in sc and sc[k][metric] < c[metric]]
+            if better:
+                k, v = min(better, key=lambda kv: kv[1])
+                role = "held out" if r in ctx["test"] else "training"
+                out.append(f"{r.name} ({role}): {METRIC_HEADS[metric]} {c[metric]:.4g} against {k}'s {v:.4g}")
+    return out
+
+
+def summary(ctx) -> dict:
+    fit, st = ctx["fit"], ctx["fit"].stats
+    params = {}
+    for f in ctx["spec"].free:
+        j = st["names"].index(f.name) if st.get("names") else None
+        params[f.name] = {"value": fit.theta[f.name], "start": f.start, "bounds": [f.lo, f.hi], "unit": f.unit,
+                          "std_error": st["std_error"][j] if j is not None else math.nan,
+                          "ci95": list(st["ci95"][j]) if j is not None else [math.nan, math.nan],
+                          "at_bound": f.name in st.get("at_bound", [])}
+    return {
+        "format": SUMMARY_FORMAT, "date": ctx["date"], "spec": str(ctx["spec"].path), "fmu": str(ctx["fmu"]),
+        "fmu_guid": fmu_guid(ctx["fmu"]), "status": fit.status, "message": fit.message, "cost": fit.cost,
+        "cost_at_start": fit.cost0, "evaluations": fit.evaluations, "simulations": fit.simulations,
+        "failed_simulations": fit.failed_simulations, "wall_s": ctx["wall_s"], "where": ctx["where"],
+        "fit_wall_s": fit.wall_s, "parameters": params, "parameter_file": ctx["param_file"],
+        "current_model": fit.current_model, "time_offsets": fit.offsets, "baselines": ctx["baselines"],
+        "training": [r.name for r in ctx["train"]], "test": [r.name for r in ctx["test"]],
+        "scores": ctx["scores"], "targets": targets(ctx), "where_it_loses": where_it_loses(ctx),
+        "steady_yaw": ctx["steady"], "steady_yaw_default": ctx["steady_default"],
+        "statistics": {k: v for k, v in st.items()}, "starts": fit.starts, "global_stage": fit.global_stage,
+        "objective": ctx["spec"].objective, "loss": ctx["spec"].loss,
+    }
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, tuple):
+        return list(o)
+    return str(o)
+
+
+def write_outputs(out, inputs, ctx, write_folder) -> dict:
+    summ = summary(ctx)
+    doc, comments = _params_doc(ctx)
+    text = pfile.dumps(doc, comments)
+
+    def fill(tmp: Path):
+        (tmp / "params.toml").write_text(text, encoding="utf-8")
+        figs = {"steady": "steady_yaw.png"}
+        plot_steady(tmp / figs["steady"], ctx)
+        for r in ctx["train"] + ctx["test"]:
+            figs[r.name] = f"{file_stem(r.name)}.png"
+            plot_run(tmp / figs[r.name], ctx, r)
+        (tmp / "table.md").write_text("# Cross-validation\n\n" + table_markdown(ctx), encoding="utf-8")
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(["run", "role", "model"] + [f"{k} [{bl.METRIC_UNITS[k]}]" for k in bl.METRICS])
+        for row in _rows(ctx):
+            w.writerow([row["run"], row["role"], row["model"]] + [repr(float(row[k])) for k in bl.METRICS])
+        (tmp / "table.csv").write_text(buf.getvalue(), encoding="utf-8")
+        (tmp / "summary.json").write_text(json.dumps(summ, indent=1, default=_json_default, allow_nan=True) + "\n",
+                                          encoding="utf-8")
+        (tmp / "report.html").write_text(_html(ctx, summ, figs), encoding="utf-8")
+
+    write_folder(out, "calibrate", fill, inputs)
+    return summ
+
+
+def terrain_table(dirs) -> str:
+    """A markdown table of several calibrations' held-out figures (the README's real-data table)."""
+    lines = ["| calibration | training runs | held-out runs | yaw-rate RMSE, held out (median): kinematic B / "
+             "B_eff / FMU default / FMU calibrated [rad/s] | calibrated ÷ B_eff (target ≤ 0.9) | "
+             "current R², held out (median) | no dead zone | status |",
+             "|---|---|---|---|---|---|---|---|"]
+    for d in dirs:
+        p = Path(d) / "summary.json"
+        if not p.is_file():
+            continue
+        s = json.loads(p.read_text())
+        tg = s["targets"]
+        m = tg["median_rmse_yaw_rate"]
+        lines.append(f"| {Path(d).name} | {', '.join(s['training'])} | {', '.join(s['test'])} | "
+                     f"{_f(m['kinematic'], 3)} / {_f(m['B_eff'], 3)} / {_f(m['FMU default'], 3)} / "
+                     f"**{_f(m['FMU calibrated'], 3)}** | {_f(tg['ratio_to_B_eff'], 3)} "
+                     f"({'met' if tg['yaw_target_met'] else 'not met'}) | {_f(tg['median_r2_current'], 3)} | "
+                     f"{'yes' if tg['no_dead_zone'] else 'NO'} | {s['status']} |")
+    return "\n".join(lines) + "\n"

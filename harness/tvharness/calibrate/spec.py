@@ -1,0 +1,410 @@
+"""The calibration definition (TOML or JSON), checked against the FMU before anything runs.
+
+The minimal definition is one line::
+
+    experiments = ["run1.json", "run2.json"]
+
+Everything else has a documented default (docs/calibration.md)::
+
+    experiments = ["snow_05.json", "snow_00.json"]   # training runs (fitted)
+    test = ["snow_06.json"]                          # held-out runs (scored, never fitted)
+
+    [parameters]          # free parameters; default: DEFAULT_FREE (+ mu_x with currents, ax or a pose)
+    mu_y = { min = 0.05, max = 3.0 }                 # start: the training runs' value
+    k_y = { min = 0.001, max = 2.0, start = 0.05 }
+    # or: parameters = ["mu_y", "k_y"]               # default bounds (DEFAULT_BOUNDS)
+
+    [fixed]               # set on every run (over the experiments' own values)
+    h_max = 0.01
+
+    [objective]           # signal = weight; each residual is (model - measured) / scale * sqrt(weight)
+    yaw_rate = 1.0        # default: yaw_rate 1, and currents 1 when every training run has currents
+    currents = 1.0
+    loss = "soft_l1"      # linear | soft_l1 | huber | cauchy | arctan (scipy's robust losses)
+    f_scale = 1.0         # in scale units: residuals beyond it are down-weighted by the robust loss
+    sample_hz = 10.0      # the comparison grid
+
+    [time_offsets]        # of each training run's wheel log, on top of its file's time_offset
+    mode = "fixed"        # fixed (default: as the experiment files say) | fit (one offset per run)
+    max = 1.0             # s: the bounds of a fitted offset
+
+    [fit]
+    method = "local"      # local: bounded least squares (trust region reflective) | global: differential
+                          # evolution first (for non-smooth cases), then least squares from its best
+    starts = 3            # local: the start above plus (starts - 1) seeded random ones in the bounds
+    max_nfev = 60         # residual evaluations per start (each is one simulation of every training run)
+    seed = 0
+"""
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import InputError
+
+#: signals the objective may name, with their scales (one unit of error) and units
+SIGNALS = {
+    "yaw_rate": (0.1, "rad/s"),
+    "heading": (0.1, "rad"),
+    "ax": (0.5, "m/s^2"),
+    "ay": (0.5, "m/s^2"),
+    "currents": (2.0, "A"),
+    "X": (0.1, "m"),
+    "Y": (0.1, "m"),
+}
+LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
+#: the default free parameters for a yaw objective: lateral friction and shear modulus (turning
+#: resistance), friction angle and shear modulus of traction (how much the tracks slip under it),
+#: yaw inertia (the transients)
+DEFAULT_FREE = ("mu_y", "k_y", "phi", "k", "I")
+#: added when the objective has currents, ax or a pose: the rolling resistance sets the force
+#: (current) when driving straight and the longitudinal acceleration
+DEFAULT_FREE_LONGITUDINAL = ("mu_x",)
+#: default bounds: absolute (lo, hi), or ("x", lo, hi) as factors of the start value
+DEFAULT_BOUNDS = {
+    "mu_y": (0.02, 3.0), "k_y": (1e-3, 2.0), "phi": (0.02, 1.3), "k": (1e-3, 2.0),
+    "I": ("x", 0.2, 5.0), "mu_x": (0.0, 0.5), "b": ("x", 0.5, 2.0), "l": ("x", 0.5, 2.0),
+    "m": ("x", 0.5, 2.0), "c": (0.0, 1e5), "A": ("x", 0.2, 5.0),
+}
+#: parameters that describe one run, not the vehicle: never free, never in a parameter file
+RUN_PARAMETERS = ("V0", "X0", "Y0", "psi0")
+MAX_STARTS = 100
+MAX_NFEV = 100_000
+MAX_OFFSET_S = 10.0
+
+TOP_KEYS = ("experiments", "test", "parameters", "fixed", "objective", "time_offsets", "fit", "description")
+OBJECTIVE_OPTIONS = ("loss", "f_scale", "sample_hz")
+OFFSET_KEYS = ("mode", "max")
+FIT_KEYS = ("method", "starts", "max_nfev", "seed", "popsize", "maxiter")
+
+
+@dataclass
+class Free:
+    name: str
+    lo: float
+    hi: float
+    start: float | None       # None: the training runs' value (the FMU's start value if none gives it)
+    log: bool                 # fitted in log space (lo > 0)
+    unit: str | None = None
+
+
+@dataclass
+class CalibSpec:
+    path: Path
+    experiments: list[Path]
+    test: list[Path]
+    free: list[Free]
+    fixed: dict
+    objective: dict           # signal -> weight
+    loss: str = "soft_l1"
+    f_scale: float = 1.0
+    sample_hz: float = 10.0
+    offset_mode: str = "fixed"
+    offset_max: float = 1.0
+    method: str = "local"
+    starts: int = 3
+    max_nfev: int = 60
+    seed: int = 0
+    popsize: int = 8
+    maxiter: int = 15
+    defaults_used: list = field(default_factory=list)   # what came from the defaults (for the report)
+    text: str = ""
+
+    def names(self) -> list[str]:
+        return [f.name for f in self.free]
+
+
+class SpecError(InputError):
+    """A bad calibration definition (exit 2): names the file and the key."""
+
+
+def _err(path, msg) -> SpecError:
+    return SpecError(f"{path}: {msg}")
+
+
+def _num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _read(path: Path) -> tuple[dict, str]:
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise _err(path, f"cannot read the calibration definition ({e.strerror or e})") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise _err(path, f"not UTF-8 text (byte {e.start})") from None
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(text)
+        else:
+            data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise _err(path, f"invalid TOML: {e}") from None
+    except json.JSONDecodeError as e:
+        raise _err(path, f"invalid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
+    if not isinstance(data, dict):
+        raise _err(path, "the top level must be a table")
+    return data, text
+
+
+def _known(path, d: dict, allowed, where: str):
+    import difflib
+
+    for k in d:
+        if k not in allowed:
+            close = difflib.get_close_matches(str(k), list(allowed), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise _err(path, f"unknown key '{k}' {where} (known: {', '.join(allowed)}){hint}")
+
+
+def _paths(path: Path, data: dict, key: str, required: bool) -> list[Path]:
+    v = data.get(key, [] if not required else None)
+    if v is None:
+        raise _err(path, f"missing '{key}': the training experiments, e.g. {key} = [\"run1.json\", \"run2.json\"]")
+    if isinstance(v, str):
+        v = [v]
+    if not isinstance(v, list) or not all(isinstance(x, str) and x.strip() for x in v):
+        raise _err(path, f"'{key}' must be a list of experiment files (strings)")
+    if required and not v:
+        raise _err(path, f"'{key}' is empty: give at least one training experiment")
+    out = [(path.parent / x).resolve() for x in v]
+    seen = set()
+    for x, p in zip(v, out):
+        if p in seen:
+            raise _err(path, f"'{key}' names {x} twice")
+        seen.add(p)
+    return out
+
+
+def load_spec(path, fmu=None) -> CalibSpec:
+    """Read and check a calibration definition; with ``fmu`` also against the FMU's variables
+    (:func:`check_against_fmu`). Raises :class:`SpecError`."""
+    path = Path(path)
+    data, text = _read(path)
+    _known(path, data, TOP_KEYS, "at the top level")
+    exps = _paths(path, data, "experiments", True)
+    test = _paths(path, data, "test", False)
+    both = set(exps) & set(test)
+    if both:
+        raise _err(path, f"{sorted(both)[0].name} is both a training and a test run: a held-out run is never fitted")
+    defaults_used = []
+
+    obj = data.get("objective", {})
+    if not isinstance(obj, dict):
+        raise _err(path, "[objective] must be a table")
+    _known(path, obj, tuple(SIGNALS) + OBJECTIVE_OPTIONS, "in [objective]")
+    weights = {}
+    for k, v in obj.items():
+        if k in SIGNALS:
+            if not _num(v) or v < 0:
+                raise _err(path, f"[objective] {k} = {v!r}: a weight must be a finite number >= 0")
+            if v > 0:
+                weights[k] = float(v)
+    explicit_signals = any(k in SIGNALS for k in obj)
+    if explicit_signals and not weights:
+        raise _err(path, "[objective]: every weight is 0: nothing to fit")
+    loss = obj.get("loss", "soft_l1")
+    if loss not in LOSSES:
+        raise _err(path, f"[objective] loss = {loss!r}: one of {', '.join(LOSSES)}")
+    f_scale = obj.get("f_scale", 1.0)
+    if not _num(f_scale) or f_scale <= 0:
+        raise _err(path, f"[objective] f_scale = {f_scale!r}: a finite number > 0")
+    hz = obj.get("sample_hz", 10.0)
+    if not _num(hz) or not 0.1 <= hz <= 100:
+        raise _err(path, f"[objective] sample_hz = {hz!r}: a number in [0.1, 100] Hz")
+
+    off = data.get("time_offsets", {})
+    if not isinstance(off, dict):
+        raise _err(path, "[time_offsets] must be a table")
+    _known(path, off, OFFSET_KEYS, "in [time_offsets]")
+    mode = off.get("mode", "fixed")
+    if mode not in ("fixed", "fit"):
+        raise _err(path, f"[time_offsets] mode = {mode!r}: 'fixed' or 'fit'")
+    omax = off.get("max", 1.0)
+    if not _num(omax) or not 0 < omax <= MAX_OFFSET_S:
+        raise _err(path, f"[time_offsets] max = {omax!r}: a number of seconds in (0, {MAX_OFFSET_S:g}]")
+
+    fit = data.get("fit", {})
+    if not isinstance(fit, dict):
+        raise _err(path, "[fit] must be a table")
+    _known(path, fit, FIT_KEYS, "in [fit]")
+    method = fit.get("method", "local")
+    if method not in ("local", "global"):
+        raise _err(path, f"[fit] method = {method!r}: 'local' or 'global'")
+
+    def intval(key, default, lo, hi):
+        v = fit.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise _err(path, f"[fit] {key} = {v!r}: an integer in [{lo}, {hi}]")
+        return v
+
+    starts = intval("starts", 3, 1, MAX_STARTS)
+    max_nfev = intval("max_nfev", 60, 1, MAX_NFEV)
+    seed = intval("seed", 0, 0, 2**32 - 1)
+    popsize = intval("popsize", 8, 2, 100)
+    maxiter = intval("maxiter", 15, 1, 1000)
+
+    fixed = data.get("fixed", {})
+    if not isinstance(fixed, dict):
+        raise _err(path, "[fixed] must be a table of parameter = value")
+    for k, v in fixed.items():
+        if not (isinstance(v, (bool, int, float)) and (not isinstance(v, float) or math.isfinite(v))):
+            raise _err(path, f"[fixed] {k} = {v!r}: a finite number or true/false")
+
+    raw_params = data.get("parameters")
+    free: list[Free] = []
+    if raw_params is None:
+        names = list(DEFAULT_FREE)
+        defaults_used.append("parameters")
+        specs = {n: {} for n in names}
+    elif isinstance(raw_params, list):
+        if not raw_params or not all(isinstance(x, str) for x in raw_params):
+            raise _err(path, "'parameters' as a list must name parameters (strings)")
+        specs = {n: {} for n in raw_params}
+        if len(specs) != len(raw_params):
+            raise _err(path, "'parameters' names a parameter twice")
+    elif isinstance(raw_params, dict):
+        if not raw_params:
+            raise _err(path, "[parameters] is empty: name at least one free parameter (or leave it out "
+                             "for the default set)")
+        specs = {}
+        for n, v in raw_params.items():
+            if isinstance(v, list) and len(v) == 2:
+                v = {"min": v[0], "max": v[1]}
+            if not isinstance(v, dict):
+                raise _err(path, f"[parameters] {n}: give {{min = ..., max = ...[, start = ...]}} or [min, max]")
+            _known(path, v, ("min", "max", "start"), f"in [parameters] {n}")
+            specs[n] = v
+    else:
+        raise _err(path, "'parameters' must be a table or a list of names")
+    for n, v in specs.items():
+        if n in RUN_PARAMETERS:
+            raise _err(path, f"[parameters] {n}: describes one run (its initial state), not the vehicle; "
+                             "it cannot be fitted across runs")
+        if n in fixed:
+            raise _err(path, f"{n} is both free ([parameters]) and fixed ([fixed])")
+        for key in ("min", "max", "start"):
+            if key in v and not _num(v[key]):
+                raise _err(path, f"[parameters] {n}.{key} = {v[key]!r}: a finite number")
+        free.append(Free(n, v.get("min", math.nan), v.get("max", math.nan), v.get("start"), False))
+
+    if not explicit_signals:
+        defaults_used.append("objective")
+    spec = CalibSpec(path=path, experiments=exps, test=test, free=free, fixed=dict(fixed), objective=weights,
+                     loss=loss, f_scale=float(f_scale), sample_hz=float(hz), offset_mode=mode,
+                     offset_max=float(omax), method=method, starts=starts, max_nfev=max_nfev, seed=seed,
+                     popsize=popsize, maxiter=maxiter, defaults_used=defaults_used, text=text)
+    spec._explicit_params = raw_params is not None  # noqa: SLF001
+    if fmu is not None:
+        check_against_fmu(spec, fmu)
+    return spec
+
+
+def complete_defaults(spec: CalibSpec, runs_have: set) -> None:
+    """Fill what the definition left to the defaults, once the training runs are known:
+    the objective (yaw rate, and currents when every training run has them) and, with the
+    default parameter set, mu_x when the objective has currents, ax or a pose."""
+    if "objective" in spec.defaults_used:
+        spec.objective = {"yaw_rate": 1.0}
+        if "currents" in runs_have:
+            spec.objective["currents"] = 1.0
+    if "parameters" in spec.defaults_used and not getattr(spec, "_longitudinal_added", False):
+        if any(s in spec.objective for s in ("currents", "ax", "X", "Y")):
+            for n in DEFAULT_FREE_LONGITUDINAL:
+                if n not in spec.names() and n not in spec.fixed:
+                    lo, hi = DEFAULT_BOUNDS[n]
+                    spec.free.append(Free(n, lo, hi, None, False))
+        spec._longitudinal_added = True  # noqa: SLF001
+
+
+def check_against_fmu(spec: CalibSpec, fmu) -> None:
+    """Every free and fixed parameter exists in the FMU, has the right type and lies within
+    its declared range; free ones are Real; bounds inside the declared range and lo < hi."""
+    from .. import variables as tv
+
+    try:
+        known = tv.parameters(fmu)
+    except Exception as e:  # noqa: BLE001
+        raise SpecError(f"--fmu {fmu}: not a readable FMU ({type(e).__name__}: {e})") from None
+
+    def var(n, where):
+        v = known.get(n)
+        if v is None:
+            import difflib
+            close = difflib.get_close_matches(n, list(known), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise _err(spec.path, f"{where} {n}: the FMU has no parameter '{n}'{hint} (it has: {', '.join(known)})")
+        return v
+
+    for n, val in spec.fixed.items():
+        v = var(n, "[fixed]")
+        try:
+            spec.fixed[n] = v.coerce(val)
+        except ValueError as e:
+            raise _err(spec.path, f"[fixed] {e}") from None
+    for f in spec.free:
+        v = var(f.name, "[parameters]")
+        if v.type != "Real":
+            raise _err(spec.path, f"[parameters] {f.name}: a {v.type} parameter cannot be fitted (only Real ones); "
+                                  "set it in [fixed]")
+        f.unit = v.unit
+        d = DEFAULT_BOUNDS.get(f.name)
+        if math.isnan(f.lo) or math.isnan(f.hi):
+            if d is None:
+                raise _err(spec.path, f"[parameters] {f.name}: no default bounds for this parameter: give "
+                                      "min and max")
+            if d[0] != "x":
+                lo, hi = d
+                f.lo = lo if math.isnan(f.lo) else f.lo
+                f.hi = hi if math.isnan(f.hi) else f.hi
+            else:
+                f._relative = (d[1], d[2])  # noqa: SLF001 - resolved against the start value later
+        for bound, what in ((f.lo, "min"), (f.hi, "max")):
+            if math.isnan(bound):
+                continue
+            if (v.min is not None and bound < v.min) or (v.max is not None and bound > v.max):
+                raise _err(spec.path, f"[parameters] {f.name}.{what} = {bound:g} is outside the FMU's declared range "
+                                      f"[{v.min:g}, {v.max:g}] {v.unit or ''}")
+        if not math.isnan(f.lo) and not math.isnan(f.hi) and not f.lo < f.hi:
+            raise _err(spec.path, f"[parameters] {f.name}: min ({f.lo:g}) must be below max ({f.hi:g})")
+        if f.start is not None:
+            try:
+                v.coerce(f.start)
+            except ValueError as e:
+                raise _err(spec.path, f"[parameters] {f.name}.start: {e}") from None
+
+
+def resolve_bounds(spec: CalibSpec, starts: dict, declared: dict) -> None:
+    """Fix each free parameter's start (``starts``: the training runs' value) and relative
+    bounds; the start must lie inside the bounds (SpecError otherwise)."""
+    for f in spec.free:
+        s = float(f.start) if f.start is not None else float(starts[f.name])
+        rel = getattr(f, "_relative", None)
+        if rel is not None:
+            if s <= 0:
+                raise _err(spec.path, f"[parameters] {f.name}: the start value {s:g} is not > 0, so the default "
+                                      "bounds (factors of it) do not apply: give min and max")
+            lo, hi = s * rel[0], s * rel[1]
+            v = declared.get(f.name)
+            if v is not None:
+                lo = max(lo, v.min) if v.min is not None else lo
+                hi = min(hi, v.max) if v.max is not None else hi
+            f.lo = lo if math.isnan(f.lo) else f.lo
+            f.hi = hi if math.isnan(f.hi) else f.hi
+            f._relative = None  # noqa: SLF001
+        if not f.lo < f.hi:
+            raise _err(spec.path, f"[parameters] {f.name}: min ({f.lo:g}) must be below max ({f.hi:g})")
+        if not f.lo <= s <= f.hi:
+            where = "given" if f.start is not None else "the training runs' value"
+            raise _err(spec.path, f"[parameters] {f.name}: the start value {s:g} ({where}) is outside the bounds "
+                                  f"[{f.lo:g}, {f.hi:g}]: widen the bounds or give a start inside them")
+        f.start = s
+        f.log = f.lo > 0
+        v = declared.get(f.name)
+        if v is not None and f.unit is None:
+            f.unit = v.unit

@@ -1,0 +1,270 @@
+"""``tvharness export-fmu --params DIR/params.toml --out X.fmu``: a calibrated FMU.
+
+The calibrated FMU is the plain FMU (``--fmu``, default ``dist/TrackedVehicle.fmu``)
+with the same binaries and
+
+- ``modelDescription.xml``: the start value of every parameter of ``[parameters]`` set to
+  the calibrated value (nothing else changes but the ``description`` attribute, which
+  says so), and therefore a GUID of its own;
+- ``resources/start_values.toml``: the same values, the new GUID and the binary's GUID
+  (``base_guid``), read by the binary at ``fmi2Instantiate`` (``fmi2/src/start_values.rs``):
+  the instance starts, and resets, at the calibrated values without any set-up call;
+- ``documentation/index.html``: a section with the calibration's provenance (training
+  runs and their content hashes, objective, date, fitted values with intervals);
+  ``documentation/calibration.toml``: the parameter file itself.
+
+**GUID policy.** A GUID names one ``modelDescription.xml``: it is the UUID v5 of the XML
+rendered with the placeholder GUID ``{00000000-0000-0000-0000-000000000000}``, in the
+namespace UUID v5(URL, ``urn:fmi2:<modelIdentifier>:modelDescription``) -- the rule the
+Rust build uses (``fmi2_description::xml::ModelDescription::guid``), applied here to the
+calibrated XML. Different calibrated values give different GUIDs; the same parameter
+file exported from the same FMU gives the same GUID (the export is deterministic). The
+binary is not rebuilt: it accepts its own GUID without ``resources/start_values.toml``,
+and with that file only the file's ``guid`` (and only when the file's ``base_guid`` is
+its own). The export checks the plain FMU against the rule first (an FMU this project
+did not build is refused) and refuses an FMU that is already calibrated.
+
+After writing, the export checks its result: ``fmpy.validate_fmu`` finds no problem; an
+instance of the new FMU reads the calibrated values before any set-up call; and a run of
+it equals, bit for bit, the plain FMU given the same values as start values.
+"""
+from __future__ import annotations
+
+import html
+import os
+import re
+import sys
+import uuid
+import zipfile
+from pathlib import Path
+
+from .errors import InputError
+
+PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
+START_VALUES = "resources/start_values.toml"
+START_FORMAT = "tvharness-start-values/1"
+
+
+class ExportError(RuntimeError):
+    """The export's own check of its result failed (a bug: exit 3)."""
+
+
+def guid_of(xml: str) -> str:
+    """The GUID the project's rule gives ``xml`` (whatever GUID it carries now)."""
+    m = re.search(r'<fmiModelDescription\b[^>]*\bguid="([^"]*)"', xml)
+    mid = re.search(r'modelIdentifier="([^"]+)"', xml)
+    if m is None or mid is None:
+        raise InputError("not an FMI 2.0 modelDescription.xml (no guid or modelIdentifier)")
+    body = xml[:m.start(1)] + PLACEHOLDER + xml[m.end(1):]
+    ns = uuid.uuid5(uuid.NAMESPACE_URL, f"urn:fmi2:{mid.group(1)}:modelDescription")
+    return "{" + str(uuid.uuid5(ns, body)) + "}"
+
+
+def _fmt(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    return repr(float(value))
+
+
+def set_start_values(xml: str, values: dict) -> str:
+    """``xml`` with the start attribute of each named variable's type element set."""
+    for name, value in values.items():
+        m = re.search(r'<ScalarVariable\b[^>]*\bname="' + re.escape(name) + r'"[^>]*>', xml)
+        if m is None:
+            raise InputError(f"the FMU's modelDescription.xml has no variable {name!r}")
+        t = re.compile(r"<(Real|Integer|Boolean|Enumeration)\b([^>]*?)(/?)>").search(xml, m.end())
+        if t is None:
+            raise InputError(f"{name}: no type element in the modelDescription.xml")
+        attrs = t.group(2)
+        if re.search(r'\bstart="[^"]*"', attrs):
+            attrs = re.sub(r'\bstart="[^"]*"', f'start="{_fmt(value)}"', attrs)
+        else:
+            attrs = attrs + f' start="{_fmt(value)}"'
+        xml = xml[:t.start()] + f"<{t.group(1)}{attrs}{t.group(3)}>" + xml[t.end():]
+    return xml
+
+
+def start_values_text(values: dict, guid: str, base_guid: str, source: str) -> str:
+    lines = ["# Start values of this calibrated FMU, read by its binary at fmi2Instantiate",
+             f"# (fmi2/src/start_values.rs). Written by tvharness export-fmu from {Path(source).name}.",
+             f'format = "{START_FORMAT}"', f'guid = "{guid}"', f'base_guid = "{base_guid}"', "",
+             "[start_values]"]
+    lines += [f"{k} = {_fmt(v)}" for k, v in sorted(values.items())]
+    return "\n".join(lines) + "\n"
+
+
+def _e(x) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def documentation(doc_html: str, pf, declared, params_path) -> str:
+    """The plain FMU's documentation page with a "Calibration" section."""
+    prov = pf.provenance
+    rows = []
+    for k, v in sorted(pf.parameters.items()):
+        f = pf.fitted.get(k, {})
+        d = declared.get(k)
+        se = f.get("std_error")
+        ci = f.get("ci95")
+        se_text = f"{se:.3g}" if isinstance(se, float) else ""
+        ci_text = f"{ci[0]:.4g} … {ci[1]:.4g}" if isinstance(ci, list) and len(ci) == 2 else ""
+        rows.append(f"<tr><td>{_e(k)}</td><td>{_e(_fmt(v))}</td><td>{_e((d.unit or '') if d else '')}</td>"
+                    f"<td>{_e(d.start if d else '')}</td><td>{'fitted' if f else 'vehicle / fixed'}</td>"
+                    f"<td>{_e(se_text)}</td><td>{_e(ci_text)}</td></tr>")
+    runs = lambda key: "".join(  # noqa: E731
+        f"<li>{_e(r.get('name'))}: {_e(r.get('metadata'))} (SHA-256 {_e(r.get('sha256'))})</li>"
+        for r in prov.get(key, []))
+    warn = "".join(f"<li>{_e(w)}</li>" for w in prov.get("warnings", []))
+    obj = prov.get("objective", {})
+    sec = [
+        "<h2 id='calibration'>Calibration</h2>",
+        "<p><b>This FMU carries calibrated start values.</b> The start values below override the start "
+        "column of the table of variables; the binary reads them from "
+        f"<code>{START_VALUES}</code> at fmi2Instantiate and fmi2Reset, so the instance is the calibrated "
+        "model without any set-up call. Setting a parameter still overrides it.</p>",
+        f"<p>Calibrated {_e(prov.get('date', '?'))} by <code>tvharness calibrate</code> "
+        f"({_e(prov.get('status', '?'))}: {_e(prov.get('message', ''))}); definition {_e(prov.get('spec', '?'))}; "
+        f"FMU fitted: {_e(prov.get('fmu', '?'))} (GUID {_e(prov.get('fmu_guid', '?'))}); objective "
+        f"{_e(', '.join(f'{k} {v}' for k, v in obj.get('signals', {}).items()))}, loss {_e(obj.get('loss', '?'))}; "
+        f"parameter file <a href='calibration.toml'>calibration.toml</a> ({_e(Path(params_path).name)}).</p>",
+        "<table><tr><th>parameter</th><th>calibrated start value</th><th>unit</th><th>the plain FMU's</th>"
+        "<th>source</th><th>standard error</th><th>95 % interval</th></tr>" + "".join(rows) + "</table>",
+        "<p>Training runs:</p><ul>" + runs("training") + "</ul>",
+    ]
+    if prov.get("test"):
+        sec.append("<p>Held-out runs (scored, not fitted):</p><ul>" + runs("test") + "</ul>")
+    if warn:
+        sec.append("<p>Identifiability warnings of the fit:</p><ul>" + warn + "</ul>")
+    block = "\n".join(sec) + "\n"
+    i = doc_html.find("<h2")
+    if i < 0:
+        i = doc_html.rfind("</body>")
+    if i < 0:
+        return doc_html + block
+    return doc_html[:i] + block + doc_html[i:]
+
+
+def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = True) -> dict:
+    """Write the calibrated FMU (see the module doc); returns ``{"guid", "base_guid", "values"}``."""
+    from . import variables as tv
+    from .calibrate.params import load_params
+    from .validate import fmu_parameters
+
+    fmu, out = Path(fmu), Path(out)
+    fmu_parameters(fmu)  # readable, or an InputError naming --fmu
+    if out.suffix.lower() != ".fmu":
+        raise InputError(f"--out {out}: an FMU file name ends in .fmu")
+    if out.resolve() == fmu.resolve():
+        raise InputError(f"--out {out}: is the plain FMU itself; write the calibrated one elsewhere")
+    if out.resolve() == Path(params_path).resolve():
+        raise InputError(f"--out {out}: is the parameter file")
+    if out.is_dir():
+        raise InputError(f"--out {out}: is a folder")
+    pf = load_params(params_path, fmu)
+    declared = tv.parameters(fmu)
+    with zipfile.ZipFile(fmu) as z:
+        infos = z.infolist()
+        entries = {i.filename: z.read(i.filename) for i in infos}
+    if START_VALUES in entries:
+        raise InputError(f"--fmu {fmu}: is already a calibrated FMU ({START_VALUES}); export from the plain FMU")
+    xml = entries["modelDescription.xml"].decode("utf-8")
+    base_guid = re.search(r'<fmiModelDescription\b[^>]*\bguid="([^"]*)"', xml).group(1)
+    if guid_of(xml) != base_guid:
+        raise InputError(f"--fmu {fmu}: its GUID {base_guid} is not the UUID v5 of its modelDescription.xml: not an "
+                         "FMU built by this project's packager, whose binary reads start values from resources/")
+    new = set_start_values(xml, pf.parameters)
+    new = re.sub(r'(<fmiModelDescription\b[^>]*\bdescription=")([^"]*)(")',
+                 lambda m: m.group(1) + m.group(2) + " [calibrated start values: see documentation/index.html]"
+                 + m.group(3), new, count=1)
+    guid = guid_of(new)
+    new = new.replace(f'guid="{base_guid}"', f'guid="{guid}"', 1)
+    sv = start_values_text(pf.parameters, guid, base_guid, params_path)
+    doc = entries.get("documentation/index.html", b"<html><body></body></html>").decode("utf-8")
+    doc = documentation(doc, pf, declared, params_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    try:
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
+            for i in infos:
+                data = entries[i.filename]
+                if i.filename == "modelDescription.xml":
+                    data = new.encode("utf-8")
+                elif i.filename == "documentation/index.html":
+                    data = doc.encode("utf-8")
+                z.writestr(i.filename, data)
+            if "documentation/index.html" not in entries:
+                z.writestr("documentation/index.html", doc)
+            z.writestr(START_VALUES, sv)
+            z.writestr("documentation/calibration.toml", Path(params_path).read_bytes())
+        if check:
+            check_export(tmp, fmu, pf.parameters, guid)
+        os.replace(tmp, out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return {"guid": guid, "base_guid": base_guid, "values": dict(pf.parameters)}
+
+
+def check_export(path, plain, values: dict, guid: str) -> None:
+    """The exported FMU validates, starts at ``values`` and runs like the plain one given them."""
+    import ctypes
+
+    import numpy as np
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from .runner import FmuRunner, Plan
+
+    problems = validate_fmu(str(path))
+    if problems:
+        raise ExportError(f"fmpy.validate_fmu found problems in the exported FMU: {problems}")
+    md = read_model_description(str(path))
+    if md.guid != guid:
+        raise ExportError(f"the exported modelDescription.xml has GUID {md.guid}, expected {guid}")
+    with FmuRunner(path) as r:
+        reals = [k for k in values if r.vars[k].type == "Real"]
+        got = r.read(reals) if reals else {}
+        ints = [k for k in values if r.vars[k].type in ("Integer", "Enumeration", "Boolean")]
+        if ints:
+            f = r.slave.dll.fmi2GetInteger
+            fb = r.slave.dll.fmi2GetBoolean
+            for k in ints:
+                vr = (ctypes.c_uint * 1)(r.vars[k].value_reference)
+                v = (ctypes.c_int * 1)()
+                fn = fb if r.vars[k].type == "Boolean" else f
+                fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p]
+                fn.restype = ctypes.c_int
+                if fn(r.component, vr, 1, v) != 0:
+                    raise ExportError(f"cannot read {k} from the exported FMU: {r.log}")
+                got[k] = bool(v[0]) if r.vars[k].type == "Boolean" else int(v[0])
+        bad = {k: (got.get(k), v) for k, v in values.items() if got.get(k) != v}
+        if bad:
+            raise ExportError(f"the exported FMU does not start at its calibrated values: {bad}")
+        p = Plan([0.0, 1.0, 2.0, 3.0], [1.0, 1.0, 1.0], [2.0, -1.0, 3.0], [3.0, 1.0, 2.5], (2.0, 3.0), [1, 2, 3])
+        a = r.run(p, params={"V0": 0.0})
+    with FmuRunner(plain) as r0:
+        b = r0.run(p, params={**values, "V0": 0.0})
+    for o in a.dtype.names:
+        if not np.array_equal(a[o], b[o]):
+            raise ExportError(f"the exported FMU differs from the plain FMU with the same start values in {o}")
+
+
+def add_parser(sub):
+    p = sub.add_parser("export-fmu", help="write an FMU whose start values are a calibration's (params.toml)")
+    p.add_argument("--params", required=True, help="a parameter file (tvharness-params/1), e.g. DIR/params.toml")
+    p.add_argument("--out", required=True, help="the calibrated .fmu to write (atomically)")
+    p.add_argument("--fmu", default=os.environ.get("TV_FMU", "dist/TrackedVehicle.fmu"),
+                   help="the plain FMU (default: $TV_FMU, then dist/TrackedVehicle.fmu)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    r = export_fmu(args.params, args.out, fmu=args.fmu)
+    print(f"export-fmu: wrote {args.out}: GUID {r['guid']} (the binary's: {r['base_guid']}); "
+          f"{len(r['values'])} calibrated start value(s): " +
+          ", ".join(f"{k} = {v}" for k, v in sorted(r["values"].items())))
+    print("export-fmu: checked: fmpy.validate_fmu finds no problem; starts at the calibrated values; runs "
+          "bit for bit like the plain FMU given them", file=sys.stderr)
+    return 0
