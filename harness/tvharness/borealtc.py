@@ -9,9 +9,10 @@ cut to ``--window T0 T1``; every change is recorded in the metadata's provenance
 What the importer decides, and records in ``provenance.import``:
 
 - **Time offset** of the wheel log (``files.pro.time_offset``): the lag of the gyro
-  behind the track-speed difference, by cross-correlation (:mod:`tvharness.timing`),
-  when it is identifiable; otherwise 0, with the reason (a straight run, one steady
-  pivot turn, a weak or flat peak). Drifting clocks are noted.
+  behind the track-speed difference, by cross-correlation (:mod:`tvharness.timing`;
+  over ``--window`` when one is given: on a long run the clocks may drift), when it is
+  identifiable; otherwise 0, with the reason (a straight run, one steady pivot turn, a
+  weak or flat peak). Drifting clocks are noted.
 - **Reconstruction** for a run that starts moving (most BorealTC runs do): no rest
   window at the start (``at_rest: false``; the accelerometer's levelling and bias come
   from the mean over the run, whose start and end speeds are about equal), the gyro
@@ -191,10 +192,14 @@ def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, wi
     imu = read_log(imu_csv, IMU_COLUMNS)
     pro = read_log(pro_csv, PRO_COLUMNS)
     idx = _run_index(imu_csv)
-    name = name or f"borealtc_{terrain.lower()}_{idx}"
+    if not name:
+        name = f"borealtc_{terrain.lower()}_{idx}"
+        if window is not None:
+            name += f"_{float(window[0]):g}-{float(window[1]):g}s"
 
-    # -- the lag, on the whole run
-    lag = estimate_lag(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"])
+    # -- the lag: on the window when there is one (clocks may drift over a long run), else the run
+    lag = estimate_lag(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"],
+                       window=None if window is None else (float(window[0]), float(window[1])))
     if time_offset == "auto":
         offset = round(lag.lag, 2) if lag.identifiable else 0.0
     else:
@@ -398,7 +403,8 @@ def add_import_parser(sub):
     b.add_argument("imu_csv", help="the run's imu_XX.csv (100 Hz IMU)")
     b.add_argument("pro_csv", help="the run's pro_XX.csv (wheel speeds and motor currents)")
     b.add_argument("--out", required=True, help="the experiment metadata file to write (.json)")
-    b.add_argument("--name", help="the experiment's name (default: borealtc_<terrain>_<XX>)")
+    b.add_argument("--name", help="the experiment's name (default: borealtc_<terrain>_<XX>, with the window: "
+                                  "borealtc_<terrain>_<XX>_<T0>-<T1>s)")
     b.add_argument("--terrain", help=f"{'|'.join(TERRAINS)} (default: the files' folder name)")
     b.add_argument("--copy", action="store_true",
                    help="write converted copies of the logs next to FILE.json (fewer digits, the unused "
