@@ -6,7 +6,8 @@ from tvharness import cli
 
 
 def test_subcommand_registry_lists_every_command():
-    assert cli.SUBCOMMANDS == ["manoeuvres", "validate", "generate", "borealtc", "sweep", "bench"]
+    assert cli.SUBCOMMANDS == ["manoeuvres", "validate", "generate", "borealtc", "sweep", "bench", "import",
+                               "calibrate", "export-fmu"]
     p = cli.build_parser()
     choices = p._subparsers._group_actions[0].choices
     assert sorted(choices) == sorted(cli.SUBCOMMANDS)

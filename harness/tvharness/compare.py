@@ -38,6 +38,9 @@ class Comparison:
     violations: list = field(default_factory=list)
     truth_error: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)    # the experiment's and the comparison's
+    #: reported figures besides the metrics: "time_alignment" (tvharness.timing, the lag left
+    #: between the wheel log and the gyro), "baselines" (validate --baselines)
+    extra: dict = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
@@ -201,5 +204,17 @@ def compare(exp: Experiment, model: Model) -> Comparison:
                        "measurement_vs_truth_max": float(e.max())}
         measured["truth_X"], measured["truth_Y"] = tx, ty
 
+    extra = {}
+    if exp.imu is not None and "gz" in exp.imu.values:
+        from .timing import DRIFT_S, experiment_lag
+
+        lag = experiment_lag(exp)
+        extra["time_alignment"] = lag.as_dict()
+        if lag.identifiable and abs(lag.lag) > DRIFT_S:
+            warnings.append(f"{exp.meta_path}: warning: after the files' time offsets the gyro still follows the "
+                            f"wheel log by {lag.lag:+.2f} s (cross-correlation {lag.correlation:.2f}): a clock "
+                            "offset? (files.<id>.time_offset, or tvharness import borealtc)")
+        for note in lag.notes:
+            warnings.append(f"{exp.meta_path}: warning: time alignment: {note}")
     return Comparison(exp, t_meas, sim, measured, recon, metrics,
-                      check_thresholds(metrics, exp.thresholds), truth_error, warnings)
+                      check_thresholds(metrics, exp.thresholds), truth_error, warnings, extra)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import html
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -284,6 +285,7 @@ def summary(comparisons, fmu=None, skipped=()) -> dict:
             "stationary_window": list(c.reconstruction.stationary) if c.reconstruction else None,
             "end_rest_window": list(c.reconstruction.end_rest) if c.reconstruction and c.reconstruction.end_rest else None,
             "figures": figures(c),
+            **c.extra,
         })
     failed = [x["name"] for x in exps if x["status"] == "FAIL"]
     return {"format": "tvharness-report/1", "fmu": str(fmu) if fmu else None,
@@ -373,6 +375,14 @@ def _html(comparisons, summ) -> str:
             h.append("<h3>Vehicle parameters</h3>" + _kv_table(
                 [(f"{k} [{e.parameter_units[k]}]" if k in e.parameter_units else k,
                   _fmt(v) if isinstance(v, float) else v) for k, v in e.parameters.items()]))
+        ta = c.extra.get("time_alignment")
+        if ta:
+            text = (f"{ta['lag_s']:+.2f} s (cross-correlation {ta['correlation']:.2f})" if ta["identifiable"]
+                    else f"not identifiable: {ta.get('reason', '')}")
+            h.append(f"<p>Time alignment (tvharness.timing): after the files' time offsets the gyro follows the "
+                     f"wheel log by {_e(text)}.</p>")
+        if c.extra.get("baselines"):
+            h.append(_baselines_html(c.extra["baselines"]))
         if c.truth_error:
             h.append("<h3>Measurement vs the true path (synthetic run)</h3>" + _kv_table(
                 [(f"{k} [m]", _fmt(v)) for k, v in c.truth_error.items()]))
@@ -385,6 +395,24 @@ def _html(comparisons, summ) -> str:
         h.append("</p>")
     h.append("</body></html>")
     return "\n".join(h)
+
+
+def _fmt_nan(v) -> str:
+    return "–" if isinstance(v, float) and not math.isfinite(v) else _fmt(v)
+
+
+def _baselines_html(b: dict) -> str:
+    """The side-by-side table of ``validate --baselines`` for one experiment."""
+    from .baselines import METRIC_UNITS, METRICS
+
+    models = list(b["scores"])
+    h = [f"<h3>Against the kinematic baselines</h3><p>{_e(b['note'])}</p><table><tr><th>metric</th>" +
+         "".join(f"<th>{_e(m)}</th>" for m in models) + "</tr>"]
+    for k in METRICS:
+        h.append(f"<tr><td>{_e(k)} [{_e(METRIC_UNITS[k])}]</td>" +
+                 "".join(f"<td class='num'>{_e(_fmt_nan(b['scores'][m][k]))}</td>" for m in models) + "</tr>")
+    h.append("</table>")
+    return "".join(h)
 
 
 #: the file that marks a folder as a command's own output (JSON: format, command, files)

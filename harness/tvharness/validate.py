@@ -39,7 +39,7 @@ def fmu_parameters(fmu) -> dict:
 
 
 def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, command="validate",
-             inputs=(), unknown_keys="error", warn=None):
+             inputs=(), unknown_keys="error", warn=None, params=None, baselines=False):
     """Load the experiments under ``paths`` (folders or metadata files), compare each
     with the model (an FMU path or a Model callable), and write the report to ``out``.
 
@@ -51,6 +51,14 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, co
     compare.ModelError.  Warnings (skipped files, suspicious time columns, a "rest"
     while the tracks are commanded to move, ...) go to ``warn`` (default: stderr) and
     into the report.
+
+    ``params``: a parameter file (``tvharness-params/1``, from ``calibrate``) whose
+    ``[parameters]`` are given to every experiment over its own vehicle parameters (its
+    run parameters V0, X0, Y0, psi0 stay its own). ``baselines``: score the kinematic
+    models (:mod:`tvharness.baselines`) next to the model on every run with a gyro; with
+    ``params`` they are the ones fitted on the calibration's training runs (and the FMU's
+    currents go through its current model), without it they are fitted on the validated
+    runs themselves (in-sample, said so).
     """
     from .compare import compare, fmu_model
     from .report import check_out, write_report, summary
@@ -68,6 +76,15 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, co
                               "tvharness-experiment/1) found" + (f"; skipped {len(skipped)} (above)" if skipped else ""))
     exps = [load_experiment(m, unknown_keys=unknown_keys) for m in metas]  # every file checked first
     table = fmu_parameters(fmu) if fmu is not None else None
+    pf = None
+    if params is not None:
+        from .calibrate.params import apply, load_params
+
+        if fmu is None:
+            raise InputError("--params needs --fmu (the parameters are the FMU's)")
+        pf = load_params(params, fmu)
+        for e in exps:
+            apply(e, pf)
     for e in exps:  # names, types and ranges against the FMU's declaration, before anything runs
         check_parameters(e, fmu, table)
     names, stems = {}, {}
@@ -81,7 +98,7 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, co
                                                      f"in {stems[e.file_stem][1]}: rename one")
         names[e.name] = e.meta_path
         stems[e.file_stem] = (e.name, e.meta_path)
-    read = input_files(paths, exps, fmu, inputs)
+    read = input_files(paths, exps, fmu, inputs) + ([params] if params is not None else [])
     if out is not None:
         check_out(out, command, read)
     runner = None
@@ -97,6 +114,8 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, co
         it = tqdm(exps, desc="validate", unit="exp")
     try:
         comps = [compare(e, model) for e in it]
+        if baselines:
+            add_baselines(comps, runner, pf)
     finally:
         if runner is not None:
             runner.close()
@@ -113,6 +132,54 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, co
     return summ, comps
 
 
+def add_baselines(comps, runner, pf=None) -> None:
+    """``validate --baselines``: every run with a gyro scored for the kinematic models and, with
+    ``runner`` (the FMU), the FMU on the same grid (``--reference-model``: the kinematic
+    models only)."""
+    import math
+
+    from . import baselines as bl
+    from .calibrate import data as cdata
+    from .calibrate.evaluate import RunInputs, simulate_task
+
+    runs = []
+    for c in comps:
+        e = c.experiment
+        if e.imu is None or "gz" not in e.imu.values:
+            continue
+        try:
+            runs.append((c, cdata.prepare(e, 10.0)))
+        except ExperimentError as err:
+            c.warnings.append(f"{e.meta_path}: warning: no baselines: {err.message}")
+    if not runs:
+        return
+    if pf is not None and pf.baselines.get("B_eff") is not None:
+        fitted = {"B_eff": float(pf.baselines["B_eff"]), "icr": dict(pf.baselines.get("icr", {}))}
+        note = (f"B_eff = {fitted['B_eff']:.4g} m and the ICR model fitted on the calibration's training runs "
+                f"({', '.join(t.get('name', '?') for t in pf.provenance.get('training', []))}; "
+                f"{pf.path.name})")
+        if not fitted["icr"]:
+            fitted["icr"] = bl.fit_icr([r for _, r in runs], fitted["B_eff"])
+    else:
+        fitted = bl.fit_baselines([r for _, r in runs])
+        note = (f"B_eff = {fitted['B_eff']:.4g} m and the ICR model fitted on these {len(runs)} run(s) themselves "
+                "(in-sample: no calibration given; calibrate fits them on training runs and scores held-out ones)")
+    cm = pf.current_model if pf is not None else None
+    for c, r in runs:
+        e = c.experiment
+        B = 2 * float(e.start_values.get("b", math.nan))
+        preds = bl.baseline_predictions(r, B, fitted)
+        if runner is not None:
+            sim = simulate_task(runner, RunInputs(r.t_in, r.omega_L, r.omega_R, r.interpolation, r.t),
+                                dict(e.parameters), 0.0, ("yaw_rate", "psi", "ay", "F_TL", "F_TR"))
+            if isinstance(sim, str):
+                c.warnings.append(f"{e.meta_path}: warning: baselines: the FMU failed on the grid: {sim}")
+            else:
+                preds["FMU" + (" (--params)" if pf is not None else "")] = bl.fmu_prediction(sim, cm)
+        c.extra["baselines"] = {"note": note, "B": B, **fitted,
+                                "scores": {m: bl.score(r, p) for m, p in preds.items()}}
+
+
 def add_parser(sub):
     p = sub.add_parser("validate", help="compare the model with recorded experiments; write the "
                                         "report; exit 1 if an experiment is over its threshold")
@@ -124,6 +191,9 @@ def add_parser(sub):
     p.add_argument("--out", required=True, help="report folder: a new one, or a previous report of this "
                                                 "command (replaced atomically); never an input's folder")
     p.add_argument("--no-gate", action="store_true", help="report only: never exit 1")
+    p.add_argument("--params", help="a parameter file (tvharness-params/1, from calibrate) given to every experiment")
+    p.add_argument("--baselines", action="store_true",
+                   help="score the kinematic models (B, B_eff, ICR) next to the FMU on every run with a gyro")
     p.add_argument("--unknown-keys", choices=UNKNOWN_KEYS, default="error",
                    help="an unknown key in an experiment's metadata: an error (default) or a warning")
     p.add_argument("--no-progress", action="store_true")
@@ -141,13 +211,23 @@ def run(args) -> int:
                                progress=False if args.no_progress else None, gate=not args.no_gate,
                                command=getattr(args, "command_name", "validate"),
                                inputs=getattr(args, "extra_inputs", ()),
-                               unknown_keys=getattr(args, "unknown_keys", "error"))
+                               unknown_keys=getattr(args, "unknown_keys", "error"),
+                               params=getattr(args, "params", None), baselines=getattr(args, "baselines", False))
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         print("error: bad input; no report written", file=sys.stderr)
         return EXIT_BAD_INPUT
     print(table3_markdown(comps))
     print(table_markdown(comps), end="")
+    for c in comps:
+        ta = c.extra.get("time_alignment")
+        if ta:
+            text = f"{ta['lag_s']:+.2f} s" if ta["identifiable"] else f"not identifiable ({ta.get('reason', '')})"
+            print(f"time alignment {c.experiment.name}: the gyro follows the wheel log by {text}")
+        b = c.extra.get("baselines")
+        if b:
+            print(f"baselines {c.experiment.name}: yaw-rate RMSE " + ", ".join(
+                f"{m} {s['rmse_yaw_rate']:.4f}" for m, s in b["scores"].items()) + " rad/s")
     print(f"report: {Path(args.out) / 'report.html'}")
     return gate_exit_code(comps)
 

@@ -377,7 +377,8 @@ def statistics(problem: Problem, z, res, J) -> dict:
         if not math.isfinite(s):
             ci.append((math.nan, math.nan))
         elif j < len(problem.free) and problem.free[j].log and v > 0:
-            ci.append((v * math.exp(-1.96 * s / v), v * math.exp(1.96 * s / v)))
+            w = min(1.96 * s / v, 700.0)  # beyond e^700: not determined at all
+            ci.append((v * math.exp(-w), v * math.exp(w)))
         else:
             ci.append((v - 1.96 * s, v + 1.96 * s))
     return {"names": list(names), "values": vals, "std_error": [float(x) for x in se], "ci95": ci,

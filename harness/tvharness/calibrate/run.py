@@ -168,14 +168,18 @@ def calibrate(spec_path, fmu, out, workers=None, scheduler=None, connect_timeout
         sims = run_batch(before + after)
         sims_before, sims_after = sims[:len(runs)], sims[len(runs):]
         problem.ev = _TrainView(_Batch(run_batch), len(train))
+        from .fit import fit_current_model
+
         res_best, cm, _ = problem.residuals_of(sims_after[:len(train)])
         if fit.current_model is None:
-            fit.current_model = cm
+            # currents not in the objective: the current model is fitted afterwards on the training
+            # runs (with the calibrated forces), so that the held-out currents are still scored
+            fit.current_model = cm if cm is not None else fit_current_model(train, sims_after[:len(train)])
         J = problem.jac(zb)
         fit.stats = statistics(problem, zb, problem.fun(zb), J)
         fitted_bl = bl.fit_baselines(train)
         B = 2 * float(vehicle.get("b", declared["b"].start))
-        _, cm_before, _ = problem.residuals_of(sims_before[:len(train)])
+        cm_before = fit_current_model(train, sims_before[:len(train)])
         scores = {}
         preds = {}
         for k, r in enumerate(runs):

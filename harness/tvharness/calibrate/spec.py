@@ -18,8 +18,8 @@ Everything else has a documented default (docs/calibration.md)::
     h_max = 0.01
 
     [objective]           # signal = weight; each residual is (model - measured) / scale * sqrt(weight)
-    yaw_rate = 1.0        # default: yaw_rate 1, and currents 1 when every training run has currents
-    currents = 1.0
+    yaw_rate = 1.0        # default: yaw_rate 1 only (the current model is then fitted afterwards)
+    currents = 0.0
     loss = "soft_l1"      # linear | soft_l1 | huber | cauchy | arctan (scipy's robust losses)
     f_scale = 1.0         # in scale units: residuals beyond it are down-weighted by the robust loss
     sample_hz = 10.0      # the comparison grid
@@ -311,8 +311,6 @@ def complete_defaults(spec: CalibSpec, runs_have: set) -> None:
     default parameter set, mu_x when the objective has currents, ax or a pose."""
     if "objective" in spec.defaults_used:
         spec.objective = {"yaw_rate": 1.0}
-        if "currents" in runs_have:
-            spec.objective["currents"] = 1.0
     if "parameters" in spec.defaults_used and not getattr(spec, "_longitudinal_added", False):
         if any(s in spec.objective for s in ("currents", "ax", "X", "Y")):
             for n in DEFAULT_FREE_LONGITUDINAL:
