@@ -88,7 +88,9 @@ def main(args) -> int:
     print(f"{s['evaluations']} evaluations, {s['simulations']} simulations, {s['wall_s']:.1f} s ({s['where']})")
     print(f"report: {o.out / 'report.html'}; parameters: {o.out / 'params.toml'}")
     if o.code == 1:
-        print(f"calibrate: the fit {fit.status}: the best point is saved in {o.out} (marked so)", file=sys.stderr)
+        what = "did not converge" if fit.status == "not converged" else fit.status
+        print(f"calibrate: the fit {what} ({fit.message}): the best point is saved in {o.out} (marked so); "
+              "more evaluations ([fit] max_nfev), other starts or bounds may help", file=sys.stderr)
     if o.code == EXIT_INTERRUPTED:
         print(f"calibrate: interrupted: the best point so far is saved in {o.out} (marked so)", file=sys.stderr)
     return o.code

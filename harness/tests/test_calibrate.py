@@ -1,0 +1,196 @@
+"""tvharness calibrate / validate --params / export-fmu on the shipped BorealTC runs (data/borealtc),
+and its bad inputs: each a clear message and exit 2 (bad input) or 1 (fit failed, best point
+saved), never a traceback, never a partially written DIR over a good one.
+
+Cost: one small fit (2 free parameters, one 11-s run, a few evaluations) and a handful of
+refused inputs: about 20-40 s in all."""
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+import tomllib
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from tvh_helpers import REPO, built_fmu, fmu_path  # noqa: F401 (fixture)
+
+DATA = REPO / "data" / "borealtc"
+TRAIN, TEST = "sandy_loam_09a", "sandy_loam_09b"
+
+
+def tv(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "tvharness", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+def no_traceback(r):
+    assert "Traceback" not in r.stderr, r.stderr
+    assert "Traceback" not in r.stdout, r.stdout
+
+
+def digest(folder: Path) -> dict:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("runs")
+    for stem in (TRAIN, TEST):
+        for p in DATA.glob(stem + ".*"):
+            shutil.copy(p, d / p.name)
+    return d
+
+
+SMALL = f'''experiments = ["{TRAIN}.json"]
+test = ["{TEST}.json"]
+parameters = ["mu_y", "k_y"]
+[fit]
+starts = 1
+max_nfev = 12
+'''
+
+
+@pytest.fixture(scope="module")
+def calibrated(runs):
+    fmu_path = str(built_fmu())
+    (runs / "small.toml").write_text(SMALL)
+    r = tv("calibrate", "small.toml", "--fmu", fmu_path, "--out", "cal", "--no-progress", cwd=runs)
+    no_traceback(r)
+    return r, runs / "cal"
+
+
+def test_small_calibration_improves_and_writes_a_reproducible_parameter_file(calibrated):
+    r, out = calibrated
+    assert r.returncode in (0, 1), r.stderr  # 1: not converged in 12 evaluations (said so, point saved)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["cost"] < s["cost_at_start"]
+    assert set(s["parameters"]) == {"mu_y", "k_y"}
+    train = s["scores"][s["training"][0]]
+    assert train["FMU calibrated"]["rmse_yaw_rate"] < train["FMU default"]["rmse_yaw_rate"]
+    # every model of the cross-validation is scored on the held-out run
+    held = s["scores"][s["test"][0]]
+    assert {"kinematic", "B_eff", "ICR", "FMU default", "FMU calibrated"} <= set(held)
+    assert s["targets"]["no_dead_zone"] in (True, False) and s["steady_yaw"]
+    pf = tomllib.loads((out / "params.toml").read_text())
+    assert pf["format"] == "tvharness-params/1"
+    p = pf["parameters"]
+    assert p["mu_y"] == s["parameters"]["mu_y"]["value"] and p["k_y"] == s["parameters"]["k_y"]["value"]
+    assert p["m"] == 50.0 and p["b"] == 0.2775  # the vehicle's values too: the file alone reproduces the model
+    for k in ("V0", "X0", "Y0", "psi0"):
+        assert k not in p
+    assert "<html" in (out / "report.html").read_text()[:500].lower()
+
+
+def test_validate_with_params_and_baselines(calibrated, runs, fmu_path):
+    _, out = calibrated
+    r = tv("validate", f"{TEST}.json", "--fmu", fmu_path, "--out", "val", "--params", "cal/params.toml",
+           "--baselines", "--no-progress", "--no-gate", cwd=runs)
+    no_traceback(r)
+    assert r.returncode == 0, r.stderr
+    line = next(x for x in r.stdout.splitlines() if x.startswith("baselines "))
+    assert "B_eff" in line and "ICR" in line and "FMU (--params)" in line
+    s = json.loads((out / "summary.json").read_text())
+    rep = json.loads((runs / "val" / "summary.json").read_text())
+    b = rep["experiments"][0]["baselines"]
+    assert b["B_eff"] == pytest.approx(s["baselines"]["B_eff"])  # fitted on the training run, not this one
+
+
+def test_export_fmu_starts_at_the_calibrated_values(calibrated, runs, fmu_path):
+    _, out = calibrated
+    r = tv("export-fmu", "--params", "cal/params.toml", "--fmu", fmu_path, "--out", "cal.fmu", cwd=runs)
+    no_traceback(r)
+    assert r.returncode == 0, r.stderr
+    p = tomllib.loads((out / "params.toml").read_text())["parameters"]
+    with zipfile.ZipFile(runs / "cal.fmu") as z:
+        xml = z.read("modelDescription.xml").decode()
+        sv = tomllib.loads(z.read("resources/start_values.toml").decode())
+    with zipfile.ZipFile(fmu_path) as z:
+        base = z.read("modelDescription.xml").decode()
+    import re
+    guid = re.search(r'guid="([^"]+)"', xml).group(1)
+    assert guid != re.search(r'guid="([^"]+)"', base).group(1) and sv["guid"] == guid
+    from fmpy import read_model_description
+    md = read_model_description(str(runs / "cal.fmu"))
+    starts = {v.name: v.start for v in md.modelVariables}
+    assert float(starts["mu_y"]) == p["mu_y"] and float(starts["k_y"]) == p["k_y"]
+
+
+# --- bad input ------------------------------------------------------------------------------
+
+def _bad(runs, fmu, name, spec, prepare=None):
+    d = runs / ("bad_" + name)
+    shutil.rmtree(d, ignore_errors=True)
+    shutil.copytree(runs, d, ignore=shutil.ignore_patterns("bad_*", "cal", "val", "*.fmu"))
+    if prepare:
+        prepare(d)
+    (d / "s.toml").write_text(spec)
+    r = tv("calibrate", "s.toml", "--fmu", fmu, "--out", "cal", "--workers", "0", "--no-progress", cwd=d)
+    no_traceback(r)
+    return r, d
+
+
+def _edit(d, stem, fn):
+    p = d / f"{stem}.json"
+    m = json.loads(p.read_text())
+    fn(m)
+    p.write_text(json.dumps(m))
+
+
+def test_parameter_not_in_the_fmu(runs, fmu_path):
+    r, d = _bad(runs, fmu_path, "param", f'experiments = ["{TRAIN}.json"]\n[parameters]\nnosuch = {{min = 0, max = 1}}\n')
+    assert r.returncode == 2 and "no parameter 'nosuch'" in r.stderr
+    assert not (d / "cal").exists()
+
+
+def test_bounds_that_exclude_the_start_value(runs, fmu_path):
+    r, d = _bad(runs, fmu_path, "bounds", f'experiments = ["{TRAIN}.json"]\n[parameters]\nmu_y = {{min = 2, max = 3}}\n')
+    assert r.returncode == 2 and "outside the bounds [2, 3]" in r.stderr
+    assert not (d / "cal").exists()
+
+
+def test_time_offset_larger_than_the_run(runs, fmu_path):
+    def far(d):
+        _edit(d, TRAIN, lambda m: m["files"]["pro"].__setitem__("time_offset", 500.0))
+    r, _ = _bad(runs, fmu_path, "offset", f'experiments = ["{TRAIN}.json"]\n', far)
+    assert r.returncode == 2 and "time_offset = 500 s" in r.stderr and "shorter than the run" in r.stderr
+    r, _ = _bad(runs, fmu_path, "offmax", f'experiments = ["{TRAIN}.json"]\n[time_offsets]\nmode = "fit"\nmax = 50\n')
+    assert r.returncode == 2 and "[time_offsets] max = 50" in r.stderr
+
+
+def test_logs_that_do_not_overlap(runs, fmu_path):
+    def shift(d):
+        src = (d / f"{TRAIN}.pro.csv").read_text().splitlines()
+        rows = [src[0]] + [",".join([f"{float(x.split(',')[0]) + 30:.6f}"] + x.split(",")[1:]) for x in src[1:]]
+        (d / f"{TRAIN}.pro.csv").write_text("\n".join(rows) + "\n")
+    r, _ = _bad(runs, fmu_path, "overlap", f'experiments = ["{TRAIN}.json"]\n', shift)
+    assert r.returncode == 2 and "does not overlap" in r.stderr
+
+
+def test_a_fit_that_does_not_converge_saves_the_best_point_and_exits_1(runs, fmu_path):
+    r, d = _bad(runs, fmu_path, "nfev", f'experiments = ["{TRAIN}.json"]\nparameters = ["mu_y"]\n'
+                                        '[fit]\nstarts = 1\nmax_nfev = 1\n')
+    assert r.returncode == 1, r.stderr
+    assert "did not converge" in r.stderr and "best point is saved" in r.stderr
+    pf = tomllib.loads((d / "cal" / "params.toml").read_text())
+    assert pf["provenance"]["status"] == "not converged"
+    assert "mu_y" in pf["parameters"]
+
+
+def test_bad_input_never_replaces_a_good_output(calibrated, runs, fmu_path):
+    _, out = calibrated
+    before = digest(out)
+    (runs / "bad_over.toml").write_text(f'experiments = ["{TRAIN}.json"]\n[parameters]\nmu_y = {{min = 2, max = 3}}\n')
+    r = tv("calibrate", "bad_over.toml", "--fmu", fmu_path, "--out", "cal", "--workers", "0", "--no-progress", cwd=runs)
+    no_traceback(r)
+    assert r.returncode == 2
+    assert digest(out) == before
+    # nor a folder that is not calibrate's output
+    other = runs / "not_mine"
+    other.mkdir(exist_ok=True)
+    (other / "notes.txt").write_text("mine")
+    r = tv("calibrate", "small.toml", "--fmu", fmu_path, "--out", "not_mine", "--no-progress", cwd=runs)
+    no_traceback(r)
+    assert r.returncode == 2 and (other / "notes.txt").read_text() == "mine"
