@@ -12,10 +12,10 @@ FEEDTHROUGH := dist/Feedthrough.fmu
 OUT     := out
 RUST_SOURCES := Cargo.toml Cargo.lock $(shell find fmu fmi2 fmi2-description feedthrough modelDescription tools -name '*.rs' -o -name Cargo.toml -o -name '*.html')
 
-.PHONY: all fmu venv manoeuvres report borealtc track experiments test sysdeps test-rust test-python sanitize conformance-long bench clean fmi-sim
+.PHONY: all fmu venv manoeuvres report borealtc calibrate track experiments test sysdeps test-rust test-python sanitize conformance-long bench clean fmi-sim
 .PHONY: fmu-win64 win64-toolchain win64-sysdeps test-win64 FORCE
 
-all: fmu venv manoeuvres report borealtc track
+all: fmu venv manoeuvres report borealtc calibrate track
 
 # --- the FMU ---------------------------------------------------------------
 # The packager builds the release cdylib and zips it with the generated
@@ -81,6 +81,18 @@ borealtc: $(FMU) venv
 	@if [ -d "$(BOREALTC)/ASPHALT" ]; then \
 	  $(PY) -m tvharness borealtc --data $(BOREALTC) --fmu $(FMU) --out $(OUT)/borealtc; \
 	else echo "borealtc: no data at $(BOREALTC), skipped"; fi
+
+# Calibration on real data (docs/calibrate.md): per terrain, the FMU's parameters fitted on
+# the training runs of calibrations/<terrain>.toml (shipped BorealTC runs, data/borealtc) and
+# scored with the kinematic baselines on its held-out runs; out/calibrate/<terrain>/ (params.toml,
+# report.html) and the README's table, out/calibrate/table.md (about 3 min on 2 cores).
+CALIBRATIONS := $(wildcard calibrations/*.toml)
+calibrate: $(FMU) venv
+	@for s in $(CALIBRATIONS); do \
+	  t=$$(basename $$s .toml); echo "calibrate: $$t"; \
+	  $(PY) -m tvharness calibrate $$s --fmu $(FMU) --out $(OUT)/calibrate/$$t --no-progress || exit $$?; \
+	done
+	$(PY) -m tvharness.calibrate.table $(OUT)/calibrate --out $(OUT)/calibrate/table.md
 
 # Path tracking (docs/track.md): the LTV MPC (Model Exchange derivatives, OSQP) against pure
 # pursuit on the four shipped paths, plant = the Co-Simulation FMU (about 10-20 s); and the
@@ -170,6 +182,7 @@ bench: $(FMU) $(FEEDTHROUGH) venv
 	$(CARGO) bench --locked -p tracked_vehicle
 	$(PY) -m tvharness bench --fmu $(FMU) --out docs/benchmarks.md
 	$(PY) tests/bench_model_exchange.py --fmu $(FMU)
+	$(PY) tests/bench_calibrate.py --fmu $(FMU) --serial
 
 clean:
 	rm -rf target dist $(OUT)

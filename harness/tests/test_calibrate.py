@@ -194,3 +194,25 @@ def test_bad_input_never_replaces_a_good_output(calibrated, runs, fmu_path):
     r = tv("calibrate", "small.toml", "--fmu", fmu_path, "--out", "not_mine", "--no-progress", cwd=runs)
     no_traceback(r)
     assert r.returncode == 2 and (other / "notes.txt").read_text() == "mine"
+
+
+def test_the_minimal_definition_gets_the_documented_defaults(runs, fmu_path):
+    from tvharness.calibrate.spec import DEFAULT_FREE, complete_defaults, load_spec, resolve_bounds
+    from tvharness import variables as tv
+
+    p = runs / "minimal.toml"
+    p.write_text(f'experiments = ["{TRAIN}.json", "{TEST}.json"]\n')
+    spec = load_spec(p, fmu_path)
+    complete_defaults(spec, {"yaw_rate", "currents", "ay"})
+    assert spec.objective == {"yaw_rate": 1.0} and spec.loss == "soft_l1"
+    assert tuple(spec.names()) == DEFAULT_FREE
+    assert (spec.method, spec.starts, spec.max_nfev, spec.offset_mode) == ("local", 3, 60, "fixed")
+    declared = tv.parameters(fmu_path)
+    resolve_bounds(spec, {n: declared[n].start for n in spec.names()}, declared)
+    for f in spec.free:
+        assert f.lo < (f.start if f.start is not None else declared[f.name].start) < f.hi
+    # an objective with currents adds the rolling resistance
+    p.write_text(f'experiments = ["{TRAIN}.json"]\n[objective]\nyaw_rate = 1.0\ncurrents = 1.0\n')
+    spec = load_spec(p, fmu_path)
+    complete_defaults(spec, {"yaw_rate", "currents"})
+    assert spec.names() == list(DEFAULT_FREE) + ["mu_x"]

@@ -83,7 +83,7 @@ def main(args) -> int:
               f"B_eff {m['B_eff']:.4f}, FMU default {m['FMU default']:.4f}, FMU calibrated "
               f"{m['FMU calibrated']:.4f} rad/s: calibrated / B_eff = {tg['ratio_to_B_eff']:.3f} "
               f"({'meets' if tg['yaw_target_met'] else 'does NOT meet'} the 0.9 target); median current R² "
-              f"{tg['median_r2_current']:.3f}")
+              f"{tg['median_r2_current']:.3f} per run, {tg['pooled_r2_current']:.3f} pooled")
     print(f"no dead zone: {'yes' if tg['no_dead_zone'] else 'NO'} (steady yaw rate strictly monotonic in dv)")
     print(f"{s['evaluations']} evaluations, {s['simulations']} simulations, {s['wall_s']:.1f} s ({s['where']})")
     print(f"report: {o.out / 'report.html'}; parameters: {o.out / 'params.toml'}")

@@ -75,7 +75,26 @@ def targets(ctx) -> dict:
             "ratio_to_B_eff": ratio, "target_ratio": TARGET_RATIO,
             "yaw_target_met": bool(math.isfinite(ratio) and ratio <= TARGET_RATIO),
             "no_dead_zone": bool(ctx["steady"]["passed"]),
-            "median_r2_current": r2}
+            "median_r2_current": r2, "pooled_r2_current": pooled_r2(ctx, test)}
+
+
+def pooled_r2(ctx, names) -> float:
+    """R^2 of the calibrated FMU's currents over the held-out runs together (per-run R^2 says little
+    on a run whose currents hardly vary, e.g. one steady pivot: the pooled one asks whether the
+    model tells high-current runs from low-current ones)."""
+    runs = {r.name: r for r in ctx["test"] + ctx["train"]}
+    I, P = [], []
+    for n in names:
+        pr = ctx["preds"].get(n, {}).get("FMU calibrated", {})
+        m = runs[n].meas
+        if "current_L" in pr and "current_L" in m:
+            I += [m["current_L"], m["current_R"]]
+            P += [pr["current_L"], pr["current_R"]]
+    if not I:
+        return math.nan
+    I, P = np.concatenate(I), np.concatenate(P)
+    ss = float(np.sum((I - I.mean()) ** 2))
+    return 1.0 - float(np.sum((P - I) ** 2)) / ss if ss > 0 else math.nan
 
 
 def _params_doc(ctx) -> tuple[dict, dict]:
@@ -301,7 +320,8 @@ def _html(ctx, summ, figs) -> str:
                  f"<span class='{'ok' if ok else 'FAIL'}'>{'met' if ok else 'NOT met'}</span>. "
                  f"FMU default {_f(m['FMU default'])}, ideal kinematic {_f(m['kinematic'])}. "
                  f"Median R² of the motor currents (calibrated FMU, current model from the training runs): "
-                 f"{_f(tg['median_r2_current'], 3)} (no kinematic model predicts currents).</p>")
+                 f"{_f(tg['median_r2_current'], 3)} per run, {_f(tg['pooled_r2_current'], 3)} over the held-out "
+                 "runs together (no kinematic model predicts currents).</p>")
     else:
         h.append("<p class='warn'>No held-out runs (<code>test = [...]</code>): only the training fit is "
                  "shown, which says nothing about runs the model has not seen.</p>")
@@ -458,6 +478,21 @@ def summary(ctx) -> dict:
     }
 
 
+def _strict(o):
+    """Strict JSON: NaN and infinities (a metric a model has no signal for) as null."""
+    if isinstance(o, dict):
+        return {k: _strict(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_strict(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _strict(o.tolist())
+    if isinstance(o, (float, np.floating)):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, np.integer):
+        return int(o)
+    return o
+
+
 def _json_default(o):
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
@@ -487,30 +522,9 @@ def write_outputs(out, inputs, ctx, write_folder) -> dict:
         for row in _rows(ctx):
             w.writerow([row["run"], row["role"], row["model"]] + [repr(float(row[k])) for k in bl.METRICS])
         (tmp / "table.csv").write_text(buf.getvalue(), encoding="utf-8")
-        (tmp / "summary.json").write_text(json.dumps(summ, indent=1, default=_json_default, allow_nan=True) + "\n",
+        (tmp / "summary.json").write_text(json.dumps(_strict(summ), indent=1, default=_json_default, allow_nan=False) + "\n",
                                           encoding="utf-8")
         (tmp / "report.html").write_text(_html(ctx, summ, figs), encoding="utf-8")
 
     write_folder(out, "calibrate", fill, inputs)
     return summ
-
-
-def terrain_table(dirs) -> str:
-    """A markdown table of several calibrations' held-out figures (the README's real-data table)."""
-    lines = ["| calibration | training runs | held-out runs | yaw-rate RMSE, held out (median): kinematic B / "
-             "B_eff / FMU default / FMU calibrated [rad/s] | calibrated ÷ B_eff (target ≤ 0.9) | "
-             "current R², held out (median) | no dead zone | status |",
-             "|---|---|---|---|---|---|---|---|"]
-    for d in dirs:
-        p = Path(d) / "summary.json"
-        if not p.is_file():
-            continue
-        s = json.loads(p.read_text())
-        tg = s["targets"]
-        m = tg["median_rmse_yaw_rate"]
-        lines.append(f"| {Path(d).name} | {', '.join(s['training'])} | {', '.join(s['test'])} | "
-                     f"{_f(m['kinematic'], 3)} / {_f(m['B_eff'], 3)} / {_f(m['FMU default'], 3)} / "
-                     f"**{_f(m['FMU calibrated'], 3)}** | {_f(tg['ratio_to_B_eff'], 3)} "
-                     f"({'met' if tg['yaw_target_met'] else 'not met'}) | {_f(tg['median_r2_current'], 3)} | "
-                     f"{'yes' if tg['no_dead_zone'] else 'NO'} | {s['status']} |")
-    return "\n".join(lines) + "\n"

@@ -178,7 +178,8 @@ def calibrate(spec_path, fmu, out, workers=None, scheduler=None, connect_timeout
         J = problem.jac(zb)
         fit.stats = statistics(problem, zb, problem.fun(zb), J)
         fitted_bl = bl.fit_baselines(train)
-        B = 2 * float(vehicle.get("b", declared["b"].start))
+        # the vehicle's track width (the training runs' b, also when b is free: B is the ideal model's)
+        B = 2 * float(spec.fixed.get("b", starts.get("b", vehicle.get("b", declared["b"].start))))
         cm_before = fit_current_model(train, sims_before[:len(train)])
         scores = {}
         preds = {}

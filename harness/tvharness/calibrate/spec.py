@@ -307,7 +307,7 @@ def load_spec(path, fmu=None) -> CalibSpec:
 
 def complete_defaults(spec: CalibSpec, runs_have: set) -> None:
     """Fill what the definition left to the defaults, once the training runs are known:
-    the objective (yaw rate, and currents when every training run has them) and, with the
+    the objective (yaw rate only; the current model is then fitted afterwards) and, with the
     default parameter set, mu_x when the objective has currents, ax or a pose."""
     if "objective" in spec.defaults_used:
         spec.objective = {"yaw_rate": 1.0}
