@@ -34,7 +34,7 @@ def add_parser(sub):
     p = sub.add_parser("calibrate", help="fit the FMU's parameters to recorded runs; cross-validate against "
                                          "kinematic models on held-out runs; write DIR/params.toml and report.html",
                        description=__doc__)
-    p.add_argument("spec", help="calibration definition (.toml or .json; docs/calibration.md); the minimal one is "
+    p.add_argument("spec", help="calibration definition (.toml or .json; docs/calibrate.md); the minimal one is "
                                 "experiments = [\"run1.json\", \"run2.json\"]")
     p.add_argument("--fmu", default=os.environ.get("TV_FMU", "dist/TrackedVehicle.fmu"))
     p.add_argument("--out", required=True, help="output folder: a new one, or an earlier output of calibrate "

@@ -1,4 +1,4 @@
-"""``calibrate``: load, check, fit, score, write DIR (see docs/calibration.md).
+"""``calibrate``: load, check, fit, score, write DIR (see docs/calibrate.md).
 
 Exit codes: 0 the fit converged (DIR written); 1 the fit did not converge or failed
 (DIR written with the best point evaluated, marked so); 2 a bad input (definition,

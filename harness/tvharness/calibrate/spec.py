@@ -4,7 +4,7 @@ The minimal definition is one line::
 
     experiments = ["run1.json", "run2.json"]
 
-Everything else has a documented default (docs/calibration.md)::
+Everything else has a documented default (docs/calibrate.md)::
 
     experiments = ["snow_05.json", "snow_00.json"]   # training runs (fitted)
     test = ["snow_06.json"]                          # held-out runs (scored, never fitted)
