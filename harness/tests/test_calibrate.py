@@ -116,6 +116,11 @@ def test_export_fmu_starts_at_the_calibrated_values(calibrated, runs, fmu_path):
     md = read_model_description(str(runs / "cal.fmu"))
     starts = {v.name: v.start for v in md.modelVariables}
     assert float(starts["mu_y"]) == p["mu_y"] and float(starts["k_y"]) == p["k_y"]
+    # both interfaces start at the calibrated values without any set-up call (resources/start_values.toml)
+    from fmpy import simulate_fmu
+    for kind in ("CoSimulation", "ModelExchange"):
+        res = simulate_fmu(str(runs / "cal.fmu"), fmi_type=kind, stop_time=0.2, output=["mu_y", "k_y"])
+        assert res["mu_y"][-1] == p["mu_y"] and res["k_y"][-1] == p["k_y"], kind
 
 
 # --- bad input ------------------------------------------------------------------------------
