@@ -1,4 +1,4 @@
-# Two commands: `make` (build the FMU, run the paper's manoeuvres, validate,
+# Two commands: `make` (build the FMU, run the paper's manoeuvres, validate, calibrate on the shipped real runs,
 # write the report) and `make test` (every Rust and Python test).
 # Both install what they need: a .venv with pinned requirements, Cargo.lock.
 
