@@ -167,13 +167,15 @@ test-win64: win64-sysdeps
 	else echo "test-win64: SKIPPED ($(if $(filter no,$(WIN64)),WIN64=no,no Windows toolchain: see win64 above))"; fi
 
 # fmi-sim (a pure-Rust FMI importer; tests/test_model_exchange.py runs the
-# FMU's Model Exchange interface with it): built once into target/fmi-sim
-# (about 6-9 min on 2 cores, then cached; needs libclang, see sysdeps).
+# FMU's Model Exchange interface with it): built once into target/fmi-sim,
+# unoptimised and without debug info (about 2 min on 2 cores, where the release
+# build took 9-17 min; the test then takes 2 min instead of 1: the FMU it runs
+# is the release build either way); needs libclang, see sysdeps.
 FMI_SIM := target/fmi-sim/bin/fmi-sim
 FMI_SIM_VERSION := 0.7.0
 fmi-sim: $(FMI_SIM)
 $(FMI_SIM):
-	$(CARGO) install --locked fmi-sim --version $(FMI_SIM_VERSION) --root target/fmi-sim
+	CARGO_PROFILE_DEV_DEBUG=0 $(CARGO) install --locked --debug fmi-sim --version $(FMI_SIM_VERSION) --root target/fmi-sim
 
 test-python: $(FMU) $(FEEDTHROUGH) venv $(FMI_SIM)
 	TV_FMU=$(abspath $(FMU)) TV_FMI_SIM=$(abspath $(FMI_SIM)) $(PY) -m pytest -q -rs tests harness/tests

@@ -13,7 +13,7 @@ stop-and-go and a reversal within 1e-5 m and 1e-5 rad, for both lateral laws.
 - The reference: the same FMU's Co-Simulation interface with the default
   solver at rtol 1e-10, atol 1e-13, h_max 1 ms (converged to ~1e-9 m).
 
-About 40 s (fmi-sim's Euler runs are most of it).
+About 2 min with the unoptimised fmi-sim `make test` builds (fmi-sim's Euler runs are most of it; 1 min with a release build of fmi-sim).
 """
 
 import os
