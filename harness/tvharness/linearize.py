@@ -41,27 +41,17 @@ from . import runner as _runner
 STATE_ALIASES = {"u": "vx", "v": "vy", "r": "yaw_rate"}
 
 _V, _D, _I, _S = ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_size_t
-_P = ctypes.c_void_p
+#: the runner's FMI 2.0 signatures plus the Model Exchange functions
 _PROTOTYPES = {
-    "fmi2Instantiate": ([ctypes.c_char_p, _I, ctypes.c_char_p, ctypes.c_char_p, _V, _I, _I], _V),
-    "fmi2FreeInstance": ([_V], None),
-    "fmi2SetDebugLogging": ([_V, _I, _S, _V], _I),
-    "fmi2SetupExperiment": ([_V, _I, _D, _D, _I, _D], _I),
-    "fmi2EnterInitializationMode": ([_V], _I),
-    "fmi2ExitInitializationMode": ([_V], _I),
-    "fmi2Terminate": ([_V], _I),
-    "fmi2SetReal": ([_V, _P, _S, _P], _I),
-    "fmi2GetReal": ([_V, _P, _S, _P], _I),
-    "fmi2SetInteger": ([_V, _P, _S, _P], _I),
-    "fmi2SetBoolean": ([_V, _P, _S, _P], _I),
+    **{k: v for k, v in _runner.PROTOTYPES.items() if k not in ("fmi2Reset", "fmi2DoStep")},
     "fmi2EnterEventMode": ([_V], _I),
-    "fmi2NewDiscreteStates": ([_V, _P], _I),
+    "fmi2NewDiscreteStates": ([_V, _V], _I),
     "fmi2EnterContinuousTimeMode": ([_V], _I),
     "fmi2SetTime": ([_V, _D], _I),
-    "fmi2SetContinuousStates": ([_V, _P, _S], _I),
-    "fmi2GetContinuousStates": ([_V, _P, _S], _I),
-    "fmi2GetDerivatives": ([_V, _P, _S], _I),
-    "fmi2GetDirectionalDerivative": ([_V, _P, _S, _P, _S, _P, _P], _I),
+    "fmi2SetContinuousStates": ([_V, _V, _S], _I),
+    "fmi2GetContinuousStates": ([_V, _V, _S], _I),
+    "fmi2GetDerivatives": ([_V, _V, _S], _I),
+    "fmi2GetDirectionalDerivative": ([_V, _V, _S, _V, _S, _V, _V], _I),
 }
 
 

@@ -260,7 +260,8 @@ def describe(fmu_path) -> tuple:
 
 
 _V, _D, _I, _S = ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_size_t
-_PROTOTYPES = {
+#: ctypes signatures of the FMI 2.0 functions the runner calls (linearize.py adds Model Exchange's)
+PROTOTYPES = {
     "fmi2Instantiate": ([ctypes.c_char_p, _I, ctypes.c_char_p, ctypes.c_char_p, _V, _I, _I], _V),
     "fmi2FreeInstance": ([_V], None),
     "fmi2SetDebugLogging": ([_V, _I, _S, _V], _I),
@@ -330,7 +331,7 @@ class FmuRunner:
             raise BadFmuError(f"{self.fmu_path}: cannot load its binary ({e})") from None
         dll = self.slave.dll
         self._fn = {}
-        for name, (args, res) in _PROTOTYPES.items():
+        for name, (args, res) in PROTOTYPES.items():
             f = dll[name]  # a new function object: fmpy's own prototypes stay as they are
             f.argtypes, f.restype = args, res
             self._fn[name] = f
