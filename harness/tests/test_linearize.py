@@ -72,17 +72,20 @@ def test_jacobians_match_central_differences_of_the_fmus_derivatives(model, x, u
     assert np.abs(A[3:, 3:]).min() > 1e-3 and np.abs(A[3:, 3:]).max() > 10
 
 
-@pytest.mark.xfail(strict=True, reason="known FMU issue (reported): at zero lateral sliding (vy = yaw_rate = 0 "
-                   "exactly, i.e. straight driving) lateral law 1's directional derivative drops the "
-                   "elastic shear term (lateral.rs skips pieces where sign(V) = 0)")
 def test_jacobian_at_exact_straight_driving(model):
+    # No lateral sliding at all (vy = yaw_rate = 0 exactly): lateral law 1's derivative is
+    # the elastic shear response to the seed direction (lateral.rs, no_sliding_derivative),
+    # not 0: an MPC linearised on a straight path feels the lateral dynamics.
     x, u = np.array([0, 0, 0, 0.0993, 0.0, 0.0]), np.array([4.0, 4.0])
     _, A, _, _, _ = model.jacobians(x, u)
-    fv = lambda v: model.derivatives(x + np.r_[0, 0, 0, 0, v, 0], u, update_modes=False)  # noqa: E731
     model.set_point(x, u)
     h = 1e-9
-    dv = (fv(h) - fv(-h)) / (2 * h)
-    assert abs(A[4, 4] - dv[4]) < 1e-3 * abs(dv[4])
+    for j in (4, 5):  # vy, yaw_rate: the columns that were 0
+        e = np.zeros(6)
+        e[j] = h
+        dv = (model.derivatives(x + e, u, update_modes=False) - model.derivatives(x - e, u, update_modes=False)) / (2 * h)
+        assert abs(dv[j]) > 1.0, dv  # the lateral dynamics are felt
+        assert np.max(np.abs(A[:, j] - dv)) < 1e-3 * np.max(np.abs(dv)), (j, A[:, j], dv)
 
 
 def test_expm_matches_scipy_on_stiff_and_plain_matrices():

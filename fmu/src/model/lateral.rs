@@ -66,6 +66,9 @@ fn one_direction<D: Scalar>(l: f64, inv: D, v: D, r: D, front: bool) -> (D, D) {
     let rl = r * l;
     // V(s) = ve + kappa s (eq (18)'s integrand along the travelled distance).
     let (ve, kappa) = if front { (v + rl, -r) } else { (v - rl, r) };
+    if ve.re() == 0.0 && kappa.re() == 0.0 && (ve.dir() != 0.0 || kappa.dir() != 0.0) {
+        return no_sliding_derivative(l, inv.re(), v.dir(), r.dir(), front);
+    }
     let a = ve * inv;
     let b = kappa * inv * 0.5;
     let len = 2.0 * l;
@@ -149,9 +152,28 @@ fn one_direction<D: Scalar>(l: f64, inv: D, v: D, r: D, front: bool) -> (D, D) {
     (f, m)
 }
 
+/// [`one_direction`] of a dual number at no sliding (`V ≡ 0`: straight
+/// driving, or rest): the value is 0 and the derivative along the seed
+/// direction `(dv, dr)` is the law's response to that direction. Near
+/// `V ≡ 0` the whole contact is elastic and the integrals are positively
+/// homogeneous of degree 1 in `(v, r)` (and odd), so the derivative is the
+/// integral at `t (dv, dr)` divided by `t`, for any `t` small enough to keep
+/// `|J| < 1` (a power of 2: exact). The real parts' signs, which are all 0
+/// here, would drop it.
+#[cold]
+fn no_sliding_derivative<D: Scalar>(l: f64, inv: f64, dv: f64, dr: f64, front: bool) -> (D, D) {
+    // |J| <= |inv| (|dv| + |dr| l) 2l + |inv| |dr| 2 l^2 along the contact.
+    let bound = inv.abs() * (dv.abs() * 2.0 * l + dr.abs() * 4.0 * l * l);
+    let t = if bound > 0.25 { 0.25 / bound } else { 1.0 };
+    let t = if t < 1.0 { 2f64.powi(t.log2().floor() as i32) } else { 1.0 };
+    let (f, m) = one_direction::<f64>(l, inv, dv * t, dr * t, front);
+    (D::from_parts(0.0, f / t), D::from_parts(0.0, m / t))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::rhs::Dual64;
     use crate::model::{LateralLaw, Options, Params};
 
     fn consts(k_y: f64) -> Consts {
@@ -267,6 +289,29 @@ mod tests {
                 let a = track(&c, v, r, rho * (1.0 - 1e-12));
                 let b = track(&c, v, r, rho * (1.0 + 1e-12));
                 assert!((a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn derivative_at_no_sliding_is_the_response_to_the_seed_direction() {
+        // Straight driving (v = r = 0): the force is 0 and odd, homogeneous
+        // of degree 1, so its central difference along any direction is
+        // exact once the step keeps the contact elastic; the dual number must
+        // give it (the real parts' signs are all 0 there).
+        let c = consts(0.006);
+        for rho in [0.4, -0.25, 0.3 * c.v_eps, -0.7 * c.v_eps] {
+            for (dv, dr) in [(1.0, 0.0), (0.0, 1.0), (0.3, -2.0), (-1.5, 0.7)] {
+                let (f, m) = track(&c, Dual64::new(0.0, dv), Dual64::new(0.0, dr), Dual64::from(rho));
+                let h = 1e-7;
+                let (fp, mp) = track(&c, h * dv, h * dr, rho);
+                let (fm, mm) = track(&c, -h * dv, -h * dr, rho);
+                let (cf, cm) = ((fp - fm) / (2.0 * h), (mp - mm) / (2.0 * h));
+                assert_eq!((f.re, m.re), (0.0, 0.0));
+                let scale = cf.abs().max(cm.abs());
+                assert!(scale > 1.0, "the direction ({dv}, {dr}) is felt: {cf}, {cm}");
+                assert!((f.eps - cf).abs() <= 1e-6 * scale, "force {} vs {cf} at ({dv}, {dr}, {rho})", f.eps);
+                assert!((m.eps - cm).abs() <= 1e-6 * scale, "moment {} vs {cm} at ({dv}, {dr}, {rho})", m.eps);
             }
         }
     }

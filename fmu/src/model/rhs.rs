@@ -28,8 +28,32 @@ use super::{Signals, State};
 
 /// A real number the right-hand side can be evaluated in: `f64` or a
 /// forward-mode dual number (`num_dual::Dual64`).
-pub trait Scalar: DualNum<Primitive = f64> + Copy {}
-impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
+pub trait Scalar: DualNum<Primitive = f64> + Copy {
+    /// The first-order part (the derivative along the seed direction); 0 for `f64`.
+    fn dir(self) -> f64;
+    /// A number with real part `re` and first-order part `dir` (`f64`: `re`).
+    fn from_parts(re: f64, dir: f64) -> Self;
+}
+impl Scalar for f64 {
+    #[inline(always)]
+    fn dir(self) -> f64 {
+        0.0
+    }
+    #[inline(always)]
+    fn from_parts(re: f64, _dir: f64) -> Self {
+        re
+    }
+}
+impl Scalar for Dual64 {
+    #[inline(always)]
+    fn dir(self) -> f64 {
+        self.eps
+    }
+    #[inline(always)]
+    fn from_parts(re: f64, dir: f64) -> Self {
+        Dual64::new(re, dir)
+    }
+}
 
 /// A constant as a [`Scalar`].
 #[inline(always)]
