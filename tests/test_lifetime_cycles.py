@@ -10,7 +10,7 @@ load/unload test a tenth (dlopen/dlclose each time).
 """
 
 import os
-import shutil
+import zipfile
 
 import psutil
 import pytest
@@ -107,8 +107,13 @@ def test_libcosim_execution_cycles(fmu_path, model_description, tmp_path):
     from libcosimpy.CosimSlave import CosimLocalSlave
 
     quiet_libcosim()
+    # libcosim unzips the FMU for every execution: a copy with this platform's binary only
+    # (the win64 DLL would double the unzip; what is cycled here is the linux64 binary).
     fmu_copy = tmp_path / "TrackedVehicle.fmu"
-    shutil.copy(fmu_path, fmu_copy)
+    with zipfile.ZipFile(fmu_path) as src, zipfile.ZipFile(fmu_copy, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            if not info.filename.startswith("binaries/") or info.filename.startswith("binaries/linux64/"):
+                dst.writestr(info, src.read(info))
     by_name = {v.name: v.valueReference for v in model_description.modelVariables}
     vin = [by_name["omega_L"], by_name["omega_R"]]
     n = max(10, CYCLES // 4)
