@@ -221,3 +221,29 @@ def test_the_minimal_definition_gets_the_documented_defaults(runs, fmu_path):
     spec = load_spec(p, fmu_path)
     complete_defaults(spec, {"yaw_rate", "currents"})
     assert spec.names() == list(DEFAULT_FREE) + ["mu_x"]
+
+
+def test_in_run_b_eff_oracle_is_the_floor_of_a_constant_input_window(calibrated, runs, fmu_path):
+    """The diagnostic in summary.json's targets and the table: B_eff refitted on the held-out run
+    itself. On 09b (constant track speeds) it is the best constant, the std of the measured yaw
+    rate; it is never worse than B_eff fitted on the training run (same least squares)."""
+    import numpy as np
+
+    from tvharness.calibrate import data as cdata
+    from tvharness.calibrate.report import in_run_beff_rmse
+    from tvharness.calibrate.table import markdown, row
+    from tvharness.experiment import load_experiment
+
+    run = cdata.prepare(load_experiment(runs / f"{TEST}.json", fmu=fmu_path), 10.0)
+    vl, vr = run.surface_speeds()
+    assert np.ptp(vr - vl) < 1e-9  # the premise: a window at constant track speeds
+    oracle = in_run_beff_rmse(run)
+    assert oracle == pytest.approx(float(np.std(run.meas["yaw_rate"])), rel=1e-3)
+    _, out = calibrated
+    s = json.loads((out / "summary.json").read_text())
+    t = s["targets"]
+    assert t["in_run_B_eff_rmse_yaw_rate"][s["test"][0]] == pytest.approx(oracle, rel=1e-9)
+    assert t["median_in_run_B_eff"] <= s["scores"][s["test"][0]]["B_eff"]["rmse_yaw_rate"] + 1e-9
+    r = row(out)
+    assert r["oracle"] == pytest.approx(oracle, rel=1e-9)
+    assert f"{oracle:.4f} / {oracle / r['B_eff']:.2f}" in markdown([r])

@@ -59,6 +59,14 @@ def fmu_guid(fmu) -> str:
     return read_model_description(str(fmu)).guid
 
 
+def in_run_beff_rmse(run) -> float:
+    """Yaw-rate RMSE of the B_eff model refitted on ``run`` itself (an in-sample oracle)."""
+    b = bl.fit_beff([run])
+    if not math.isfinite(b):
+        return math.nan
+    return float(bl.score(run, bl.kinematic(run, b))["rmse_yaw_rate"])
+
+
 def targets(ctx) -> dict:
     """The issue's targets on the held-out runs: yaw-rate ratio to B_eff, no dead zone, currents."""
     test = [r.name for r in ctx["test"]]
@@ -67,7 +75,12 @@ def targets(ctx) -> dict:
     beff = _median([sc[n].get("B_eff", {}).get("rmse_yaw_rate", math.nan) for n in test])
     r2 = _median([sc[n].get("FMU calibrated", {}).get("r2_current", math.nan) for n in test])
     ratio = cal / beff if math.isfinite(cal) and math.isfinite(beff) and beff > 0 else math.nan
+    oracle = {r.name: in_run_beff_rmse(r) for r in ctx["test"]}
     return {"held_out_runs": test,
+            # B_eff refitted on each held-out run itself: a diagnostic of how much any constant-width
+            # kinematic model could get there (on a window at constant track speeds: the best any
+            # model of those inputs can do); never used in a fit or a score
+            "in_run_B_eff_rmse_yaw_rate": oracle, "median_in_run_B_eff": _median(list(oracle.values())),
             "median_rmse_yaw_rate": {"FMU calibrated": cal, "B_eff": beff,
                                      "FMU default": _median([sc[n].get("FMU default", {}).get("rmse_yaw_rate",
                                                                                               math.nan) for n in test]),
@@ -319,6 +332,8 @@ def _html(ctx, summ, figs) -> str:
                  f"training runs), ratio <b>{_f(tg['ratio_to_B_eff'], 3)}</b> (target ≤ {TARGET_RATIO}): "
                  f"<span class='{'ok' if ok else 'FAIL'}'>{'met' if ok else 'NOT met'}</span>. "
                  f"FMU default {_f(m['FMU default'])}, ideal kinematic {_f(m['kinematic'])}. "
+                 f"B_eff refitted on each held-out run itself (an in-sample oracle, not a model one could "
+                 f"use: how much a constant-width model could get there) {_f(tg['median_in_run_B_eff'])}. "
                  f"Median R² of the motor currents (calibrated FMU, current model from the training runs): "
                  f"{_f(tg['median_r2_current'], 3)} per run, {_f(tg['pooled_r2_current'], 3)} over the held-out "
                  "runs together (no kinematic model predicts currents).</p>")

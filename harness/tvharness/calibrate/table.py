@@ -5,7 +5,10 @@
 Per terrain (folder), on the held-out runs only: the median over those runs of the yaw-rate
 RMSE of the ideal kinematic model (B), the kinematic model with the fitted effective track
 width (B_eff), the ICR-kinematic model, the FMU with its default (the runs') parameters and
-the calibrated FMU; the ratio calibrated / B_eff against the 0.9 target; the median R^2 of the
+the calibrated FMU; the ratio calibrated / B_eff against the 0.9 target; the same median for
+B_eff refitted on each held-out run itself (an in-sample oracle, never fitted or scored: how
+much a constant-width model could get on those runs; on windows at constant track speeds the
+best any model of the inputs can do) and its ratio to B_eff; the median R^2 of the
 calibrated FMU's currents (through the current model fitted on the training runs); whether the
 steady yaw rate is strictly monotonic in dv (no dead zone); the fit's status and wall time.
 """
@@ -35,6 +38,7 @@ def row(folder: Path) -> dict:
     r2 = _median([s["scores"][r]["FMU calibrated"]["r2_current"] for r in held if "FMU calibrated" in s["scores"][r]])
     return {"terrain": folder.name, "train": len(s["training"]), "held_out": len(held), **med,
             "ratio": med["FMU calibrated"] / med["B_eff"] if med["B_eff"] > 0 else math.nan, "r2": r2,
+            "oracle": _median([s["targets"].get("median_in_run_B_eff")]),
             "r2_pooled": s["targets"].get("pooled_r2_current") if s["targets"].get("pooled_r2_current") is not None
             else math.nan,
             "no_dead_zone": bool(s["targets"]["no_dead_zone"]), "status": s["status"], "wall_s": s["wall_s"]}
@@ -42,13 +46,14 @@ def row(folder: Path) -> dict:
 
 def markdown(rows) -> str:
     h = ["| terrain | runs train / held out | B | B_eff | ICR | FMU default | FMU calibrated | calibrated / B_eff "
-         "(target <= 0.9) | current R² per run (median) / pooled | no dead zone | fit | wall |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+         "(target <= 0.9) | B_eff refitted on each held-out run (oracle) / its ratio | current R² per run (median) / pooled | no dead zone | fit | wall |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         f = lambda x, n=4: "–" if not math.isfinite(x) else f"{x:.{n}f}"  # noqa: E731
         h.append(f"| {r['terrain']} | {r['train']} / {r['held_out']} | " +
                  " | ".join(f(r[k]) for _, k in MODELS) +
                  f" | {f(r['ratio'], 2)} ({'met' if r['ratio'] <= 0.9 else '**not met**'}) | "
+                 f"{f(r['oracle'])} / {f(r['oracle'] / r['B_eff'] if r['B_eff'] > 0 else math.nan, 2)} | "
                  f"{f(r['r2'], 2)} / {f(r['r2_pooled'], 2)} | "
                  f"{'yes' if r['no_dead_zone'] else '**no**'} | {r['status']} | {r['wall_s']:.0f} s |")
     return "\n".join(h) + "\n"
