@@ -52,6 +52,18 @@ print("|---|---|---|---|---|---|---|---|---|")
 for r in rows:
     print("| " + " | ".join(r) + " |")
 
+# the tilt: 2-s moving means of the raw IMU (gravity included), yaw rate against g_x/g, g_y/g
+print("\ntilt (2-s moving means of the raw IMU): wz = c0 + c1 g_x/g + c2 g_y/g")
+for n in NAMES:
+    imu = np.genfromtxt(ROOT / f"data/borealtc/sandy_loam_{n}.imu.csv", delimiter=",", names=True)
+    k = np.ones(200) / 200
+    gx, gy, wz = (np.convolve(imu[c], k, mode="same")[200:-200] for c in ("ax", "ay", "wz"))
+    A = np.c_[np.ones_like(gx), gx / 9.81, gy / 9.81]
+    c = np.linalg.lstsq(A, wz, rcond=None)[0]
+    r2 = 1 - np.sum((wz - A @ c) ** 2) / np.sum((wz - wz.mean()) ** 2)
+    tilt = np.degrees(np.arcsin(np.mean(np.hypot(gx, gy)) / 9.81))
+    print(f"{NAMES[n]}: tilt {tilt:.1f} deg, c = {c[0]:.3f}, {c[1]:+.2f}, {c[2]:+.2f}, R2 {r2:.2f}")
+
 import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
