@@ -239,7 +239,7 @@ class _Worker:
     """One worker process. Its arguments are small (the job follows through the pipe), so
     that starting it does not wait for the interpreter to come up: workers boot in parallel."""
 
-    def __init__(self, ctx, job: Job):
+    def __init__(self, ctx, job: Job | None):
         self.conn, child = ctx.Pipe(duplex=True)
         self.proc = ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True,
                                 name="tvharness-sweep-worker")
@@ -254,7 +254,7 @@ class _Worker:
         """Send the job from a thread: the send blocks until the new interpreter reads it, and
         the parent has its own preparation to do meanwhile. Nothing else is sent to the
         worker before it answers "ready", so the thread is the pipe's only writer until then."""
-        if not self.sent:
+        if not self.sent and self.job is not None:
             self.sent = True
 
             def send():
@@ -268,7 +268,9 @@ class _Worker:
 class LocalPool:
     """``n`` spawned worker processes running chunks of ``job`` (see the module doc)."""
 
-    def __init__(self, n: int, job: Job):
+    def __init__(self, n: int, job: Job | None):
+        """``job=None`` starts the processes now and sends them the job later
+        (:meth:`start_job`): their interpreters boot while the caller prepares the job."""
         import multiprocessing as mp
 
         self.job = job
@@ -277,6 +279,15 @@ class LocalPool:
         self.respawns = 0
         self.t_ready = None  # perf_counter() when every worker had reported ready
         for w in self.workers:
+            w.send_job()
+
+    def start_job(self, job: Job) -> None:
+        """The job of a pool started without one: sent to every worker (once)."""
+        if self.job is not None:
+            raise RuntimeError("this pool has its job already")
+        self.job = job
+        for w in self.workers:
+            w.job = job
             w.send_job()
 
     def pids(self) -> list[int]:
@@ -540,6 +551,10 @@ def run_sweep(
     timeline: dict = {}
     arrivals: list[tuple[float, int]] = []
     try:
+        if not scheduler and workers > 0:
+            # the processes first: their interpreters boot (~0.2 s) while this one extracts the
+            # FMU, opens the output and loads its own instance; the job follows when it is made
+            pool = LocalPool(workers, None) if limit != 0 else None
         from fmpy import extract
 
         try:
@@ -560,8 +575,8 @@ def run_sweep(
         if client is not None:  # remote workers get the FMU itself
             job.fmu_path = job.unzip_dir = None
             job.fmu_bytes = fmu.read_bytes()
-        elif workers > 0:
-            pool = LocalPool(workers, job)  # they start while this process prepares the rest
+        elif pool is not None:
+            pool.start_job(job)
             if on_start is not None:
                 on_start({"pids": pool.pids()})
         try:  # this process's own instance: runs the cases with --workers 0, checks the FMU otherwise
@@ -572,7 +587,13 @@ def run_sweep(
 
         done = writer.done
         n_todo_est = n_cases - len(done)
-        size = chunk_size or _auto_chunk(n_todo_est, workers if not scheduler else 8)
+        if limit is not None:
+            n_todo_est = min(n_todo_est, limit)
+        n_par = workers if not scheduler else 8
+        size = chunk_size or _auto_chunk(n_todo_est, n_par)
+        # automatic chunks shrink towards the end (each at most a 1/(4 n) share of what is
+        # left, at least a tenth of the first), so the workers finish together
+        tail = None if chunk_size else (max(1, size // 10), 4 * max(n_par, 1))
 
         def todo() -> Iterator[int]:
             nonlocal n_skipped
@@ -592,12 +613,15 @@ def run_sweep(
 
         def chunks() -> Iterator[Sequence[int]]:
             it = todo()
+            left = n_todo_est
             while True:
+                want = size if tail is None else max(tail[0], min(size, -(-left // tail[1])))
                 block = []
                 for i in it:
                     block.append(i)
-                    if len(block) >= size:
+                    if len(block) >= want:
                         break
+                left -= len(block)
                 if not block:
                     return
                 if block[-1] - block[0] == len(block) - 1:

@@ -269,7 +269,12 @@ class RowWriter:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        self.flush()
+        # a complete run without superseded rows writes its last rows straight into the output
+        # (its parts are removed next); otherwise they become a part first, so that the parts
+        # (what --resume reads) hold every row
+        direct = complete and not superseded and self._n_buf > 0
+        if not direct:
+            self.flush()
         files = self._part_files()
         last: dict[str, tuple[int, int]] = {}
         if superseded:
@@ -290,6 +295,9 @@ class RowWriter:
                     t = t.filter(pa.array(keep))
                 if t.num_rows:
                     w.write_table(t)
+            if direct:
+                t = _to_table(self._buf, self.columns, self.types)
+                w.write_table(t if t.schema == schema else t.cast(schema))
         os.replace(tmp, self.out)
         if complete:
             shutil.rmtree(_parts_dir(self.out), ignore_errors=True)
