@@ -307,16 +307,18 @@ def _one_sweep(fmu: Path, n_cases: int, workers: int, seed: int, stepping: str) 
     from . import sweep as sw
 
     spec = sw.parse_spec(bench_definition(n_cases, seed, stepping))
-    cpu0, own0, busy0 = _children_cpu(), _own_cpu(), _machine_busy()
+    cpu0, own0, busy0, self0 = _children_cpu(), _own_cpu(), _machine_busy(), time.process_time()
     with tempfile.TemporaryDirectory(prefix="tvbench-") as d:
         t0 = time.perf_counter()
         res = sw.run_sweep(spec, fmu, Path(d) / "bench.parquet", workers=workers, progress=False)
         wall = time.perf_counter() - t0
+    parent = time.process_time() - self0  # this process: cases, rows, output (the workers: cpu)
     cpu = _children_cpu() - cpu0  # the pool's processes are joined when run_sweep returns
     others = max(0.0, (_machine_busy() - busy0) - (_own_cpu() - own0)) / wall
     if res.n_failed or res.n_run != n_cases:
         raise RuntimeError(f"benchmark sweep: {res.n_failed} failed, {res.n_run}/{n_cases} run")
-    return dict(wall=wall, cpu=cpu, steady=res.timeline["steady_rate"], ready=res.timeline["ready"], others=others)
+    return dict(wall=wall, cpu=cpu, steady=res.timeline["steady_rate"], ready=res.timeline["ready"], others=others,
+                parent=parent, after=res.wall_s - res.timeline["last_rows"])
 
 
 def sweep_throughput(fmu: Path, n_cases: int, workers=(1, 2), repeats: int = 3, seed: int = 1,
@@ -337,6 +339,8 @@ def sweep_throughput(fmu: Path, n_cases: int, workers=(1, 2), repeats: int = 3, 
                         best=min(walls), cpu=statistics.median(x["cpu"] for x in v),
                         steady=statistics.median(x["steady"] for x in v),
                         ready=statistics.median(x["ready"] for x in v),
+                        parent=statistics.median(x["parent"] for x in v),
+                        after=statistics.median(x["after"] for x in v),
                         others=statistics.median(x["others"] for x in v),
                         quiet=len(quiet),
                         quiet_wall=statistics.median(x["wall"] for x in quiet) if quiet else float("nan"),
@@ -450,12 +454,15 @@ def render(m: dict, info: dict, rs: dict | None, loop: list[dict], tp: list[dict
             "or `comm_step` (one `fmi2DoStep` per 10 ms, as the sweep ran before the fast path). The runs "
             "alternate. *CPUs used* = worker CPU time / wall time; *other jobs* = the CPUs the rest of the machine "
             "used meanwhile (from /proc/stat, median): a run is *quiet* when they used less than "
-            f"{QUIET:g} CPU.")
+            f"{QUIET:g} CPU. Where the end-to-end time goes: *ready* (worker start), the steady state, *close* "
+            "(seconds from the last rows to the return: stopping the workers, writing the Parquet file); "
+            "*parent CPU*: the sweep process's own CPU time (FMU extraction, its own instance, receiving and "
+            "writing the rows), which competes with the workers for the 2 CPUs.")
         add("")
         add("| stepping | workers | cases | runs | wall, median [s] | wall, best [s] | cases/s (median) | "
             "speed-up vs 1 worker | ready [s] | steady-state cases/s | steady-state speed-up | worker CPU [s] | "
-            "CPUs used | other jobs [CPUs] | quiet runs |")
-        add("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+            "close [s] | parent CPU [s] | CPUs used | other jobs [CPUs] | quiet runs |")
+        add("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         one = {(r["stepping"], r["cases"]): r for r in tp if r["workers"] == 1}
         for r in tp:
             o = one.get((r["stepping"], r["cases"]))
@@ -463,7 +470,7 @@ def render(m: dict, info: dict, rs: dict | None, loop: list[dict], tp: list[dict
             ss = f"{r['steady'] / o['steady']:.2f}×" if o else "–"
             add(f"| {r['stepping']} | {r['workers']} | {r['cases']} | {r['runs']} | {r['wall']:.2f} | {r['best']:.2f} | "
                 f"{r['rate']:.0f} | {su} | {r['ready']:.2f} | {r['steady']:.0f} | {ss} | {r['cpu']:.2f} | "
-                f"{r['cpu'] / r['wall']:.2f} | {r['others']:.2f} | {r['quiet']} |")
+                f"{r['after']:.3f} | {r['parent']:.2f} | {r['cpu'] / r['wall']:.2f} | {r['others']:.2f} | {r['quiet']} |")
         add("")
         seg = {r["workers"]: r for r in tp if r["stepping"] == "segments" and r["cases"] == max(x["cases"] for x in tp)}
         old = {r["workers"]: r for r in tp if r["stepping"] == "comm_step" and r["cases"] == max(x["cases"] for x in tp)}
@@ -484,8 +491,12 @@ def render(m: dict, info: dict, rs: dict | None, loop: list[dict], tp: list[dict
             add(f"End to end includes the start of the worker processes (*ready*: spawned interpreters that import "
                 f"numpy, fmpy and the harness and load the FMU): {seg[2]['ready']:.2f} s of the "
                 f"{seg[2]['wall']:.2f}-s two-worker run, a fixed cost that longer sweeps amortise (they approach the "
-                "steady-state figure). `fork` would start workers in ~0.02 s but is not safe in a multi-threaded "
-                "parent (numpy's and pyarrow's thread pools), so the sweep spawns.")
+                "steady-state figure). The sweep starts its workers before it extracts the FMU and opens the output, "
+                "so they boot while it prepares, and its automatic chunks shrink towards the end so both workers "
+                "finish together. `fork` would start workers in ~0.02 s but is not safe in a multi-threaded "
+                "parent (numpy's and pyarrow's thread pools), so the sweep spawns; a `forkserver` (one boot, then "
+                "forks) is not used: it outlives the sweep in the calling process and leaves its socket folder "
+                "behind after a `kill -9`.")
         if 1 in seg and 1 in old:
             add(f"One worker, the fast path against the stepped path in this run: "
                 f"**{old[1]['wall'] / seg[1]['wall']:.2f}×** faster ({old[1]['wall']:.2f} s → {seg[1]['wall']:.2f} s).")

@@ -482,8 +482,9 @@ class SweepResult:
     wall_s: float
     interrupted: bool = False
     signal: int | None = None
-    #: seconds from the start until every worker was ready, and the steady-state rate: cases per
-    #: second from the first chunk of rows after that to the last chunk (NaN if too few chunks)
+    #: seconds from the start until every worker was ready (``ready``) and until the last chunk of
+    #: rows came (``last_rows``), and the steady-state rate (``steady_rate``): cases per second
+    #: from the first chunk of rows after ``ready`` to the last chunk (NaN if too few chunks)
     timeline: dict = field(default_factory=dict)
 
     @property
@@ -693,6 +694,6 @@ def run_sweep(
     wall = time.perf_counter() - t0
     ready = pool.t_ready - t0 if pool is not None and pool.t_ready else (arrivals[0][0] if arrivals else 0.0)
     after = [(t, n) for t, n in arrivals if t > ready]
-    timeline.update(ready=ready, steady_rate=(sum(n for _, n in after[1:]) / (after[-1][0] - after[0][0])
+    timeline.update(ready=ready, last_rows=arrivals[-1][0] if arrivals else math.nan, steady_rate=(sum(n for _, n in after[1:]) / (after[-1][0] - after[0][0])
                                               if len(after) > 2 and after[-1][0] > after[0][0] else math.nan))
     return SweepResult(Path(out), n_cases, n_skipped, n_run, n_failed, wall, interrupted, signum, timeline)
