@@ -164,8 +164,8 @@ fn one_direction<D: Scalar>(l: f64, inv: D, v: D, r: D, front: bool) -> (D, D) {
 fn no_sliding_derivative<D: Scalar>(l: f64, inv: f64, dv: f64, dr: f64, front: bool) -> (D, D) {
     // |J| <= |inv| (|dv| + |dr| l) 2l + |inv| |dr| 2 l^2 along the contact.
     let bound = inv.abs() * (dv.abs() * 2.0 * l + dr.abs() * 4.0 * l * l);
-    let t = if bound > 0.25 { 0.25 / bound } else { 1.0 };
-    let t = if t < 1.0 { 2f64.powi(t.log2().floor() as i32) } else { 1.0 };
+    // The largest power of 2 (exact scaling) that keeps |J| <= 0.25.
+    let t = if bound > 0.25 { 2f64.powi((0.25 / bound).log2().floor() as i32) } else { 1.0 };
     let (f, m) = one_direction::<f64>(l, inv, dv * t, dr * t, front);
     (D::from_parts(0.0, f / t), D::from_parts(0.0, m / t))
 }
