@@ -45,6 +45,9 @@ class StandInModel:
         B[5, 0], B[5, 1] = -g, g
         return A, B
 
+    def derivatives(self, x, w):
+        return self.f(x, w)
+
     def jacobians(self, x, w, outputs=False):
         A, B = self.jac(x, w)
         return self.f(x, w), A, B, None, None

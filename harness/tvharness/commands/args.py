@@ -68,6 +68,15 @@ def fmu_parameters(param: str | None, params_file, fmu, default: str = "") -> di
     return {**base, **from_file, **parse_params(param)}
 
 
+def calibration_b_eff(params_file) -> float | None:
+    """The kinematic baseline's effective track width ``[baselines] B_eff`` (m) of a
+    calibration's parameter file (read by the loader of :func:`fmu_parameters`), or None
+    when it has none."""
+    v = load_params(params_file).baselines.get("B_eff")
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 \
+        else None
+
+
 def seconds(text: str) -> float:
     """argparse type: a finite number of seconds > 0."""
     try:

@@ -19,71 +19,137 @@ command exits 2).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..errors import InputError
 from ..fmu import BadFmuError, Fmu, check_fmu, describe_me
 from ..fmu.variables import check_parameters
+from .kinematic import KinematicModel
 from .loop import run_closed_loop
-from .mpc import Mpc
+from .mpc import Mpc, choose_substeps
 from .paths import load_path
-from .plant import CoSimPlant, check_reachable, identify
+from .plant import Capability, CoSimPlant, Disturbance, check_reachable, identify, probe
 from .purepursuit import PurePursuit
 from .tuning import mpc_tuning, pp_tuning
 
 
+#: controller name -> (kind, prediction model): the MPC on the FMU, the MPC on kinematics, pure pursuit
+CONTROLLERS = {"mpc": ("mpc", "fmu"), "mpc_kin": ("mpc", "kinematic"), "pp": ("pp", None)}
+
+
+@dataclass(frozen=True)
+class KinematicSpec:
+    """Where ``--controller-model kinematic`` gets its effective track width: ``B_eff`` in m
+    (the calibration's ``[baselines]`` B_eff, or a number given), or None: ``"plant"``
+    identifies it from the plant at each path's speed (``2 b / yaw_ratio``, with the plant's
+    longitudinal slip ``k_u``), ``"unicycle"`` takes the track width ``2 b`` (and ``k_u`` = 1)."""
+
+    B_eff: float | None = None
+    source: str = "unicycle"
+
+    def model(self, cap: Capability) -> KinematicModel:
+        if self.B_eff is not None:
+            return KinematicModel(cap.r_s, self.B_eff, 1.0, self.source)
+        if self.source == "plant":
+            return KinematicModel(cap.r_s, 2 * cap.b / cap.yaw_ratio, cap.speed_ratio,
+                                  f"the plant's steady state at {cap.speed:g} m/s")
+        return KinematicModel(cap.r_s, 2 * cap.b, 1.0, "the track width 2 b: unicycle")
+
+
+def controller_names(controllers, models) -> list:
+    """The run names of ``--controllers`` (mpc, pp) and ``--controller-model`` (fmu, kinematic):
+    ``mpc`` (MPC on the FMU), ``mpc_kin`` (MPC on kinematics), ``pp``, in that order."""
+    out = []
+    if "mpc" in controllers:
+        out += [{"fmu": "mpc", "kinematic": "mpc_kin"}[m] for m in models]
+    return out + (["pp"] if "pp" in controllers else [])
+
+
+def at_speeds(paths, speeds) -> list:
+    """Each path at each speed (named ``name@speed``); the paths themselves without ``speeds``."""
+    if not speeds:
+        return list(paths)
+    return [replace(p, speed=float(v), name=f"{p.name}@{v:g}") for p in paths for v in speeds]
+
+
 def track(specs, fmu, controllers=("mpc", "pp"), params=None, mpc_over=None, pp_over=None,
-          keep_predictions: int = 20, progress=None):
-    """Run the controllers on each path; ``{name: (TrackPath, [Run], Capability)}``.
-    InputError (before anything runs) on a bad path spec, FMU or parameter."""
+          keep_predictions: int = 20, progress=None, models=("fmu",), kinematic: KinematicSpec | None = None,
+          disturbance: Disturbance | None = None, speeds=None):
+    """Run the controllers on each path (at each of ``speeds``, when given, instead of the
+    spec's); ``{name: (TrackPath, [Run], Capability)}``. ``models``: the MPC's prediction
+    models (``fmu``: the FMU's Model Exchange derivatives; ``kinematic``: ``kinematic``'s
+    B_eff kinematics). InputError (before anything runs) on a bad path spec, FMU or parameter."""
     params = dict(params or {})
-    paths = []
-    names = set()
-    for s in specs:
-        p = load_path(s)
-        if p.name in names:
-            raise InputError(f"{s}: a second path named '{p.name}' (give one a 'name')")
-        names.add(p.name)
-        paths.append(p)
+    names = controller_names(controllers, models)
+    paths = at_speeds(_load_paths(specs), speeds)
     fp = Path(fmu)
     desc = check_fmu(fp)
     try:
         desc.require_cosim()
     except BadFmuError as e:
         raise InputError(f"--fmu {fmu}: {e} (the plant is the Co-Simulation interface)") from None
-    if "mpc" in controllers:
+    if "mpc" in names:
         describe_me(fmu)
     try:
         params = check_parameters(fp, params)
     except ValueError as e:
         raise InputError(f"--param: {e}") from None
+    ctx = {"mpc_over": mpc_over, "pp_over": pp_over, "keep_predictions": keep_predictions, "progress": progress,
+           "kinematic": kinematic or KinematicSpec(), "disturbance": disturbance, "probes": {}}
     results = {}
+    caps = {}
     with Fmu(fp, description=desc) as f, f.cosim("tvharness-plant") as runner:
-        model = f.model_exchange(params) if "mpc" in controllers else None
+        model = f.model_exchange(params) if "mpc" in names else None
         try:
             plant = CoSimPlant(runner, params)
             for p in paths:
-                cap = identify(runner, params, p.speed, p.limits)
+                key = (p.speed, tuple(sorted(p.limits.items())))
+                if key not in caps:
+                    caps[key] = identify(runner, params, p.speed, p.limits)
+                cap = caps[key]
                 check_reachable(p, cap)
-                runs = [_run_one(c, p, plant, model, cap, mpc_over, pp_over, keep_predictions, progress)
-                        for c in controllers]
-                results[p.name] = (p, runs, cap)
+                results[p.name] = (p, [_run_one(c, p, plant, model, cap, ctx) for c in names], cap)
         finally:
             if model is not None:
                 model.close()
     return results
 
 
-def _run_one(c, p, plant, model, cap, mpc_over, pp_over, keep_predictions, progress):
-    """One controller (``"mpc"`` or ``"pp"``) on path ``p``: its closed-loop :class:`~.loop.Run`."""
-    if c == "mpc":
-        t = mpc_tuning({**p.mpc, **(mpc_over or {})})
-        ctrl = Mpc(model, p, cap, t)
+def _load_paths(specs) -> list:
+    paths, names = [], set()
+    for s in specs:
+        p = load_path(s)
+        if p.name in names:
+            raise InputError(f"{s}: a second path named '{p.name}' (give one a 'name')")
+        names.add(p.name)
+        paths.append(p)
+    return paths
+
+
+def _run_one(c, p, plant, model, cap, ctx):
+    """One controller (a :data:`CONTROLLERS` name) on path ``p``: its closed-loop :class:`~.loop.Run`."""
+    kind, pred = CONTROLLERS[c]
+    if kind == "mpc":
+        t = mpc_tuning({**p.mpc, **(ctx["mpc_over"] or {})})
+        m = model if pred == "fmu" else ctx["kinematic"].model(cap)
+        if t["substeps"] is None:  # auto: the rollout whose predictions of this plant come true best
+            key = (cap, t["dt"], tuple(sorted(p.limits.items())))
+            if key not in ctx["probes"]:
+                ctx["probes"][key] = probe(plant, cap, p.limits, t["dt"])
+            t["substeps"], scores = choose_substeps(m, *ctx["probes"][key], t["dt"])
+            t["substeps_probe"] = {str(k): round(v, 4) for k, v in scores.items()}
+        if pred == "fmu":
+            ctrl = Mpc(m, p, cap, t)
+        else:
+            ctrl = Mpc(m, p, cap, t, name=c, label="LTV MPC, kinematic (OSQP)")
+            t["kinematic"] = m.describe()
     else:
-        t = pp_tuning({**p.pure_pursuit, **(pp_over or {})})
+        t = pp_tuning({**p.pure_pursuit, **(ctx["pp_over"] or {})})
         ctrl = PurePursuit(p, cap, t)
-    if progress:
-        progress(f"{p.name}: {ctrl.label} ...")
-    run = run_closed_loop(ctrl, p, plant, cap, t["dt"], p.duration, keep_predictions if c == "mpc" else 0)
+    if ctx["progress"]:
+        ctx["progress"](f"{p.name}: {ctrl.label} ...")
+    run = run_closed_loop(ctrl, p, plant, cap, t["dt"], p.duration,
+                          ctx["keep_predictions"] if kind == "mpc" else 0, ctx["disturbance"])
     run.tuning = t
     return run

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .paths import Projector
-from .plant import STATE_OUTPUTS
+from .plant import Disturbance
 
 #: the run's time budget when the spec gives none: this many times the nominal time, plus 10 s
 TIME_FACTOR = 1.5
@@ -67,15 +67,19 @@ class Run:
 
 
 def run_closed_loop(controller, path, plant, cap, dt: float, duration: float | None = None,
-                    keep_predictions: int = 0) -> Run:
+                    keep_predictions: int = 0, disturbance: Disturbance | None = None) -> Run:
     """Drive the plant with ``controller`` from the path's start pose at the path speed
     (inputs: the straight-ahead feed-forward) until the vehicle's progress reaches the
-    path's end or the time budget is spent (then ``finished`` is False)."""
+    path's end or the time budget is spent (then ``finished`` is False). With a
+    :class:`~.plant.Disturbance`, the controller sees the state with its noise and its
+    inputs reach the plant that many periods late; progress, errors and the logged state
+    are the plant's true ones, the logged input the controller's."""
     nominal = path.length / path.speed
     budget = duration if duration is not None else TIME_FACTOR * nominal + 10.0
     n_max = int(math.ceil(budget / dt))
     w0 = np.array([cap.omega_c, cap.omega_c])
     y = plant.reset(path.start_pose(), path.speed, w0, t_stop=n_max * dt + 1.0)
+    sensor, delay = (disturbance or Disturbance()).start(w0)
     controller.reset(y, w0)
     proj = Projector(path)
     ts, ys, ws, ss, es, infos, tp, preds = [], [], [], [], [], [], [], []
@@ -86,7 +90,7 @@ def run_closed_loop(controller, path, plant, cap, dt: float, duration: float | N
         if s >= path.length - 1e-9:
             finished = True
             break
-        w, info = controller(y)
+        w, info = controller(sensor(y))
         if keep_predictions and k % keep_predictions == 0 and getattr(controller, "pred", None) is not None:
             preds.append((t, controller.pred[:, [controller.iX, controller.iY]].copy()))
         ts.append(t)
@@ -96,7 +100,7 @@ def run_closed_loop(controller, path, plant, cap, dt: float, duration: float | N
         es.append(e)
         infos.append(info)
         c0 = time.perf_counter()
-        y = plant.step(w, dt)
+        y = plant.step(delay(w), dt)
         tp.append(time.perf_counter() - c0)
         t = (k + 1) * dt
     return Run(controller.name, controller.label, path.name, dt, np.array(ts), np.array(ys), np.array(ws),

@@ -6,13 +6,17 @@ Every period ``dt``, from the measured state ``x0``:
    reference points at ``s0 + v dt k`` (k = 1..N, ``v`` the path speed): position,
    heading, forward speed ``v``, yaw rate ``v kappa``; the feed-forward inputs of the
    curvature through the plant's identified steady-state gains (:class:`.plant.Capability`).
-2. *Nominal trajectory.* The previous period's predicted states and inputs shifted by
-   one (the first period: the reference states and feed-forward inputs), its first
-   state replaced by ``x0``.
-3. *Linearisation along it.* At each nominal point k = 0..N-1 the model's right-hand
-   side ``f`` and exact Jacobians ``A_k, B_k`` (the FMU's Model Exchange directional
-   derivatives, :class:`tvharness.linearize.MeModel`), discretised by zero-order hold
-   with the drift (:func:`tvharness.linearize.zoh`): ``x_{k+1} = Ad_k x_k + Bd_k w_k + c_k``.
+2. *Nominal trajectory.* The previous period's plan shifted by one (the first period:
+   the feed-forward inputs), rolled out from ``x0`` through the prediction model's
+   nonlinear right-hand side (``substeps`` ROS2 steps per period; the model: the FMU's
+   Model Exchange derivatives, :class:`tvharness.fmu.MeModel`, or the kinematic model of
+   :mod:`.kinematic`).
+3. *Linearisation along it.* At each nominal point (x_k, w_k), k = 0..N-1, the model's
+   exact Jacobians ``A_k, B_k`` (the FMU's directional derivatives), discretised by
+   zero-order hold (:func:`tvharness.linearize.zoh`), with the offset that keeps the
+   nominal trajectory exact: ``x_{k+1} = Ad_k x_k + Bd_k w_k + c_k``. (``substeps = 0``:
+   the earlier scheme, linearised at (x_k, w_{k-1}) and rolled out through the linear
+   model, :meth:`Mpc._linear_rollout`.)
 4. *QP.* Decision variables ``x_1..x_N, w_0..w_{N-1}``; cost: lateral and along-path
    position error to the reference (weights in the path's frame at each point),
    heading, speed and yaw-rate errors, inputs to the feed-forward, input changes
@@ -21,6 +25,8 @@ Every period ``dt``, from the measured state ``x0``:
    ``|w_k - w_{k-1}| <= rate_max dt``, and optionally a corridor ``|lateral error| <=
    corridor`` on the predicted positions (hard). The sparsity is fixed; every period
    only values change (``OSQP.update``), warm-started from the shifted solution.
+   A sequential QP: while the solution moves more than ``sqp_tol`` from the nominal inputs,
+   the nominal becomes the solution and steps 2-4 run again (up to ``sqp_iterations``).
 5. *Apply* ``w_0``. A QP that OSQP does not solve (primal infeasible, iteration limit,
    ...) is recorded for that period with its status and the controller falls back
    visibly: the previous plan's next input (or the last input, held), within the
@@ -39,15 +45,76 @@ from .plant import STATE_OUTPUTS
 
 #: OSQP statuses whose solution is applied
 SOLVED = ("solved", "solved inaccurate")
+#: ROS2's gamma (1 + 1/sqrt(2): L-stable)
+ROS2_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+#: the rollouts ``substeps = None`` (auto) chooses from: the linearised one and 4 ROS2 steps per period
+AUTO_SUBSTEPS = (0, 4)
+
+
+def ros2_period(der, Wi, x, w, h: float, m: int):
+    """``m`` steps of ROS2 (W-method form, ``Wi`` = (I - gamma h A)^-1) of ``x_dot = der(x, w)``
+    at the held input ``w``: ``(x after m h, wall time in der)``."""
+    t = 0.0
+    for _ in range(m):
+        c0 = time.perf_counter()
+        k1 = Wi @ der(x, w)
+        f2 = der(x + h * k1, w)
+        t += time.perf_counter() - c0
+        x = x + h * (1.5 * k1 + 0.5 * (Wi @ (f2 - 2.0 * k1)))
+    return x, t
+
+
+def one_step(model, x, w_prev, w, dt: float, substeps: int):
+    """The state one period after ``x`` at the input ``w`` (the plant held ``w_prev`` before)
+    as the MPC's nominal rollout predicts it: linearised at (x, w_prev) for ``substeps = 0``,
+    else ``substeps`` ROS2 steps with that point's Jacobian (:meth:`Mpc._rollout`)."""
+    f, A, B, _, _ = model.jacobians(x, w_prev, outputs=False)
+    if not substeps:
+        _, Bd, g = zoh(A, B, dt, f)
+        return x + g + Bd @ (np.asarray(w, float) - w_prev)
+    h = dt / substeps
+    Wi = np.linalg.inv(np.eye(len(x)) - ROS2_GAMMA * h * A)
+    return ros2_period(model.derivatives, Wi, np.asarray(x, float), w, h, substeps)[0]
+
+
+def state_scale(names) -> np.ndarray:
+    """The MPC's state scales of "moved" (and of the rollout probe's error) for the state ``names``."""
+    sc = {"X": 1e-3, "Y": 1e-3, "psi": 1e-2, "vx": 5e-3, "vy": 5e-3, "yaw_rate": 2e-2}
+    return np.array([sc[state_output(n)] for n in names])
+
+
+def choose_substeps(model, Y, W, dt: float, candidates=AUTO_SUBSTEPS):
+    """The rollout (a ``substeps`` value of ``candidates``) whose one-period predictions come
+    closest to the plant's on a probe manoeuvre: ``Y`` (n + 1, 6) the plant's states
+    (:data:`STATE_OUTPUTS` order) under the inputs ``W`` (n + 1, 2), ``W[0]`` held before the
+    first period. The error of one prediction is its largest state error in units of
+    :func:`state_scale`; the score is the RMS over the probe. ``(best, {candidate: score})``;
+    a tie (within 1 %) goes to the first candidate (the cheaper)."""
+    names = [state_output(n) for n in model.state_names]
+    perm = np.array([STATE_OUTPUTS.index(n) for n in names])
+    sc = state_scale(model.state_names)
+    X = np.asarray(Y, float)[:, perm]
+    scores = {}
+    for m in candidates:
+        e = [np.max(np.abs(one_step(model, X[k], W[k], W[k + 1], dt, m) - X[k + 1]) / sc)
+             for k in range(len(X) - 1)]
+        scores[m] = float(np.sqrt(np.mean(np.square(e))))
+    best = candidates[0]
+    for m in candidates[1:]:
+        if scores[m] < 0.99 * scores[best]:
+            best = m
+    return best, scores
 
 
 class Mpc:
     name = "mpc"
     label = "LTV MPC (OSQP)"
 
-    def __init__(self, model, path, cap, tuning: dict):
+    def __init__(self, model, path, cap, tuning: dict, name: str | None = None, label: str | None = None):
         import osqp
 
+        self.name = name or self.name
+        self.label = label or self.label
         self.model, self.path, self.cap, self.t = model, path, cap, tuning
         self.dt = float(tuning["dt"])
         self.N = N = int(tuning["horizon"])
@@ -69,13 +136,10 @@ class Mpc:
         self.trust = float(tuning["trust"])
         self.sqp = int(tuning["sqp_iterations"])
         self.sqp_tol = float(tuning["sqp_tol"])
+        # None ("auto"): track() resolves it by choose_substeps on the plant; built directly, linearised
+        self.substeps = int(tuning["substeps"] or 0)
         # the states' scales of "moved" (another SQP iteration beyond one of them)
-        sc = np.empty(nx)
-        sc[[self.iX, self.iY]] = 1e-3
-        sc[self.ipsi] = 1e-2
-        sc[[self.iu, self.iv]] = 5e-3
-        sc[self.ir] = 2e-2
-        self.scale = sc
+        self.scale = state_scale(model.state_names)
         self._build()
         self.prob = osqp.OSQP()
         self.prob.setup(self.P, np.zeros(self.n), self.A, self.l, self.u, verbose=False,
@@ -189,9 +253,50 @@ class Mpc:
 
     def _linearize(self, x0, w_prev, Ubar, Xguess=None):
         """The QP's model ``x_{k+1} = Ad_k x_k + Bd_k w_k + c_k`` along the nominal trajectory:
-        ``(Xlin, Ad, Bd, c, t_fmu)``.
+        ``(Xlin, Ad, Bd, c, t_fmu)``; :meth:`_rollout` when ``substeps`` > 0 (the default),
+        else :meth:`_linear_rollout`."""
+        if self.substeps:
+            return self._rollout(x0, w_prev, Ubar)
+        return self._linear_rollout(x0, w_prev, Ubar, Xguess)
 
-        Step k is linearised at (x_k, u_{k-1}), u_{-1} = ``w_prev`` (the input the plant
+    def _rollout(self, x0, w_prev, Ubar):
+        """The nominal inputs ``Ubar`` rolled out from ``x0`` through the model's *nonlinear*
+        right-hand side: ``substeps`` steps per period of ROS2 (the L-stable second-order
+        Rosenbrock method of Verwer et al. 1999, SIAM J. Sci. Comput. 20(4)) as a W-method,
+        its matrix the Jacobian ``A_k`` at (x_k, Ubar_{k-1}) (``Ubar_{-1}`` = ``w_prev``, the
+        input the plant holds) frozen over the period. The QP's model of step k is the
+        linearisation at that same point (x_k, Ubar_{k-1}), where the stiff velocities are near
+        their quasi-steady state (the sensitivity of the step to its input change; at
+        (x_k, Ubar_k) the saturating traction's slope belongs to a transient, and the SQP
+        chattered), discretised by zero-order hold (one batched exponential), its offset
+        making the nominal trajectory exact: ``c_k = x_{k+1} - Ad_k x_k - Bd_k Ubar_k``.
+        The model's ``jacobians`` is called once per period, ``derivatives`` twice per step."""
+        N, nx, dt = self.N, self.nx, self.dt
+        h = dt / self.substeps
+        Xn = np.empty((N + 1, nx))
+        Xn[0] = x0
+        A = np.empty((N, nx, nx))
+        B = np.empty((N, nx, self.nu))
+        eye = np.eye(nx)
+        jac, der = self.model.jacobians, self.model.derivatives
+        t_fmu = 0.0
+        for k in range(N):
+            x, w = Xn[k], Ubar[k]
+            c0 = time.perf_counter()
+            _, A[k], B[k], _, _ = jac(x, w_prev if k == 0 else Ubar[k - 1], outputs=False)
+            t_fmu += time.perf_counter() - c0
+            x, t = ros2_period(der, np.linalg.inv(eye - ROS2_GAMMA * h * A[k]), x, w, h, self.substeps)
+            t_fmu += t
+            if not np.all(np.isfinite(x)):
+                raise FloatingPointError(f"the prediction model's rollout is not finite at step {k}")
+            Xn[k + 1] = x
+        Ad, Bd = zoh(A, B, dt)
+        c = Xn[1:] - np.einsum("kij,kj->ki", Ad, Xn[:N]) - np.einsum("kij,kj->ki", Bd, Ubar)
+        return Xn, Ad, Bd, c, t_fmu
+
+    def _linear_rollout(self, x0, w_prev, Ubar, Xguess=None):
+        """``substeps = 0``: the scheme before the nonlinear rollout (kept for comparison,
+        docs/track.md). Step k is linearised at (x_k, u_{k-1}), u_{-1} = ``w_prev`` (the input the plant
         holds): the velocities at x_k are near their quasi-steady state for the input before
         it, and the step's input change is a deviation (linearising at an input the
         velocities are far from equilibrium with mispredicts the stiff, saturating
@@ -302,7 +407,8 @@ class Mpc:
         w_prev = self.w_prev if self.w_prev is not None else wff[0]
         z0 = self.z
         Xguess = None
-        if self.Xguess is not None and np.max(np.abs(x0 - self.x1_pred) / self.scale) <= 1.0:
+        if (not self.substeps and self.Xguess is not None
+                and np.max(np.abs(x0 - self.x1_pred) / self.scale) <= 1.0):
             Xguess = self.Xguess
         info_batched = Xguess is not None
         t1 = time.perf_counter()

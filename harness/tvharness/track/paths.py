@@ -32,7 +32,7 @@ EXTENSION = 2.0
 #: most samples of one path (a memory guard: 1 km at DS)
 MAX_SAMPLES = 1_000_000
 
-KINDS = ("line", "circle", "lane_change", "figure_eight", "waypoints")
+KINDS = ("line", "circle", "lane_change", "figure_eight", "waypoints", "polyline")
 
 #: defaults shared by every kind (the paper's speed: r = 0.025 m at 4 rad/s)
 DEFAULTS = {"speed": 0.1}
@@ -47,7 +47,10 @@ KIND_PARAMS = {
                     "before": (1.0, -1e-12, 1000.0), "after": (1.0, -1e-12, 1000.0)},
     "figure_eight": {"size": (None, 0.0, 1000.0), "laps": (1.0, 0.0, 100.0)},
     "waypoints": {"points": (None, None, None), "file": (None, None, None)},
+    "polyline": {"points": (None, None, None), "file": (None, None, None), "radius": (None, None, None)},
 }
+#: the sharpest corner of a polyline (rad of heading change): beyond it the path nearly reverses
+MAX_CORNER = math.radians(179.0)
 TOP_KEYS = {"kind", "name", "speed", "start", "limits", "mpc", "pure_pursuit", "duration"} 
 
 
@@ -287,7 +290,7 @@ def parse_path(data: dict, where: str = "path", base_dir=".", name: str = "path"
     for k, (default, lo, hi) in params.items():
         if k in data:
             kv[k] = data[k]
-        elif default is None and kind != "waypoints":
+        elif default is None and kind not in ("waypoints", "polyline"):
             raise PathError(f"{where}: kind '{kind}' needs '{k}'")
         else:
             kv[k] = default
@@ -372,10 +375,27 @@ def _curve(where: str, kind: str, kv: dict, base_dir):
             return -A * np.cos(t) / d, -A * np.sin(t) * np.cos(t) / d
 
         return (math.pi / 2, math.pi / 2 + 2 * math.pi * laps, pos, None, None, int(4000 * laps) + 10)
-    # waypoints
+    P = _points(where, kind, kv, base_dir)
+    if kind == "polyline":
+        return _polyline(where, P, kv.get("radius"))
+    from scipy.interpolate import CubicSpline
+    t = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(P, axis=0).T))])
+    bc = "natural" if len(P) > 2 else "not-a-knot"
+    if len(P) == 2:
+        d = (P[1] - P[0]) / t[-1]
+        return (0.0, t[-1], lambda u: (P[0, 0] + d[0] * u, P[0, 1] + d[1] * u),
+                lambda u: (d[0] + 0 * u, d[1] + 0 * u), lambda u: (0 * u, 0 * u), 2)
+    cs = CubicSpline(t, P, bc_type=bc)
+    d1, d2 = cs.derivative(1), cs.derivative(2)
+    return (0.0, t[-1], lambda u: tuple(cs(u).T), lambda u: tuple(d1(u).T), lambda u: tuple(d2(u).T),
+            40 * len(P) + 100)
+
+
+def _points(where: str, kind: str, kv: dict, base_dir) -> np.ndarray:
+    """The points of a ``waypoints`` or ``polyline`` spec (``points`` or a CSV ``file``), checked."""
     pts, f = kv.get("points"), kv.get("file")
     if (pts is None) == (f is None):
-        raise PathError(f"{where}: kind 'waypoints' needs exactly one of 'points' ([[x, y], ...]) or 'file' "
+        raise PathError(f"{where}: kind '{kind}' needs exactly one of 'points' ([[x, y], ...]) or 'file' "
                         "(a CSV with columns x, y)")
     if f is not None:
         if not isinstance(f, str) or not f:
@@ -390,22 +410,97 @@ def _curve(where: str, kind: str, kv: dict, base_dir):
         raise PathError(f"{where}: 'points' must be a list of [x, y] pairs")
     P = np.array([[_num(where, f"points[{i}]", v) for v in p] for i, p in enumerate(pts)], float)
     if len(P) < 2:
-        raise PathError(f"{where}: a waypoint path needs at least 2 points, got {len(P)}")
+        raise PathError(f"{where}: a {kind} path needs at least 2 points, got {len(P)}")
     chord = np.hypot(*np.diff(P, axis=0).T)
     if np.any(chord < 1e-6):
         i = int(np.argmax(chord < 1e-6))
-        raise PathError(f"{where}: waypoints {i} and {i + 1} are the same point ({P[i][0]:g}, {P[i][1]:g})")
-    from scipy.interpolate import CubicSpline
-    t = np.concatenate([[0.0], np.cumsum(chord)])
-    bc = "natural" if len(P) > 2 else "not-a-knot"
-    if len(P) == 2:
-        d = (P[1] - P[0]) / t[-1]
-        return (0.0, t[-1], lambda u: (P[0, 0] + d[0] * u, P[0, 1] + d[1] * u),
-                lambda u: (d[0] + 0 * u, d[1] + 0 * u), lambda u: (0 * u, 0 * u), 2)
-    cs = CubicSpline(t, P, bc_type=bc)
-    d1, d2 = cs.derivative(1), cs.derivative(2)
-    return (0.0, t[-1], lambda u: tuple(cs(u).T), lambda u: tuple(d1(u).T), lambda u: tuple(d2(u).T),
-            40 * len(P) + 100)
+        raise PathError(f"{where}: points {i} and {i + 1} are the same point ({P[i][0]:g}, {P[i][1]:g})")
+    return P
+
+
+def _corner_radii(where: str, radius, n: int) -> np.ndarray:
+    """A polyline's ``radius``: one number for every corner or a list of one per corner."""
+    if radius is None and n == 0:
+        return np.zeros(0)
+    if radius is None:
+        raise PathError(f"{where}: kind 'polyline' needs 'radius' (m: one for every corner, or a list of "
+                        f"one per corner)")
+    vals = radius if isinstance(radius, list) else [radius] * n
+    if len(vals) != n:
+        raise PathError(f"{where}: 'radius' lists {len(vals)} value(s); the polyline has {n} corner(s) (one "
+                        "per interior point)")
+    return np.array([_num(where, "radius" if not isinstance(radius, list) else f"radius[{i}]", v, 0.0, 1000.0)
+                     for i, v in enumerate(vals)], float)
+
+
+def _polyline(where: str, P: np.ndarray, radius):
+    """Straight segments through the points, each corner rounded by a circular arc of its
+    radius tangent to both segments: a curve parametrised by its arc length (heading
+    continuous, curvature 0 on the straights and +-1/R on the arcs)."""
+    d = np.diff(P, axis=0)
+    seg = np.hypot(d[:, 0], d[:, 1])
+    head = np.arctan2(d[:, 1], d[:, 0])
+    R = _corner_radii(where, radius, len(P) - 2)
+    turn = (np.diff(head) + math.pi) % (2 * math.pi) - math.pi  # signed heading change at each corner
+    for i, a in enumerate(turn):
+        if abs(a) > MAX_CORNER:
+            raise PathError(f"{where}: the corner at point {i + 1} turns by {math.degrees(abs(a)):.1f} deg "
+                            f"(more than {math.degrees(MAX_CORNER):.0f}: the path reverses there)")
+    tl = R * np.tan(np.abs(turn) / 2)  # each arc's tangent length along both of its segments
+    used = np.concatenate([[0.0], tl]) + np.concatenate([tl, [0.0]])
+    for j in np.flatnonzero(used > seg * (1 + 1e-9)):
+        raise PathError(f"{where}: segment {j} (points {j} to {j + 1}) is {seg[j]:.4g} m long, but the arcs of "
+                        f"its corners need {used[j]:.4g} m of it (radius x tan(turn / 2) at each end): use "
+                        "smaller radii or longer segments")
+    # elements: (start point, start heading, length, curvature), straights and arcs in turn
+    elems = []
+    p, th = P[0].astype(float), float(head[0])
+    for j in range(len(seg)):
+        ls = seg[j] - (tl[j - 1] if j > 0 else 0.0) - (tl[j] if j < len(tl) else 0.0)
+        if ls > 0:
+            elems.append((p, th, ls, 0.0))
+            p = p + ls * np.array([math.cos(th), math.sin(th)])
+        if j < len(tl) and turn[j] != 0.0:
+            k = math.copysign(1.0 / R[j], turn[j])
+            la = R[j] * abs(turn[j])
+            elems.append((p, th, la, k))
+            p = _arc_point(p, th, k, la)
+            th += float(turn[j])
+    starts = np.concatenate([[0.0], np.cumsum([e[2] for e in elems])])
+    total = float(starts[-1])
+
+    def geom(t):
+        t = np.asarray(t, float)
+        i = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(elems) - 1)
+        x, y, h, k = (np.empty_like(t) for _ in range(4))
+        for n, (p0, h0, _, kn) in enumerate(elems):
+            m = i == n
+            u = t[m] - starts[n]
+            (x[m], y[m]), h[m], k[m] = _arc_point(p0, h0, kn, u), h0 + kn * u, kn
+        return x, y, h, k
+
+    def pos(t):
+        x, y, _, _ = geom(t)
+        return x, y
+
+    def d1(t):
+        _, _, h, _ = geom(t)
+        return np.cos(h), np.sin(h)
+
+    def d2(t):
+        _, _, h, k = geom(t)
+        return -k * np.sin(h), k * np.cos(h)
+
+    return 0.0, total, pos, d1, d2, int(total / DS / 25) + 10
+
+
+def _arc_point(p0, h0: float, k: float, u):
+    """The point ``u`` along a circular arc (a straight line when ``k == 0``) from ``p0`` heading ``h0``."""
+    u = np.asarray(u, float)
+    if k == 0.0:
+        return p0[0] + u * math.cos(h0), p0[1] + u * math.sin(h0)
+    return (p0[0] + (np.sin(h0 + k * u) - math.sin(h0)) / k,
+            p0[1] - (np.cos(h0 + k * u) - math.cos(h0)) / k)
 
 
 def _sample(where: str, curve):

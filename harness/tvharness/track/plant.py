@@ -4,7 +4,7 @@ from it before a run (:func:`identify`: steady-state gains and limits at the bou
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -46,6 +46,65 @@ class CoSimPlant:
     def step(self, w, dt: float) -> np.ndarray:
         self.runner.step(float(w[0]), float(w[1]), dt)
         return self.state()
+
+
+#: measurement-noise keys -> the plant outputs (STATE_OUTPUTS) each one perturbs
+NOISE_KEYS = {"position": ("X", "Y"), "heading": ("psi",), "speed": ("vx", "vy"), "yaw_rate": ("yaw_rate",)}
+NOISE_UNITS = {"position": "m", "heading": "rad", "speed": "m/s", "yaw_rate": "rad/s"}
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """What the controller does not get exactly: ``noise`` (standard deviations of white
+    Gaussian measurement noise per :data:`NOISE_KEYS` key, added to the state the
+    controller sees; the errors are scored on the true state) and ``latency`` (a fixed input
+    delay of that many control periods: the input computed at period k acts from period
+    k + latency; before that the plant holds the start input). ``seed`` seeds the noise: every
+    controller of a run sees the same noise sequence."""
+
+    noise: dict = field(default_factory=dict)
+    latency: int = 0
+    seed: int = 0
+
+    def __post_init__(self):
+        bad = [k for k in self.noise if k not in NOISE_KEYS]
+        if bad:
+            raise ValueError(f"unknown noise key {bad[0]!r} (known: {', '.join(NOISE_KEYS)})")
+        if any(not (math.isfinite(v) and v >= 0) for v in self.noise.values()):
+            raise ValueError("noise standard deviations must be finite and >= 0")
+        if not (isinstance(self.latency, int) and self.latency >= 0):
+            raise ValueError(f"latency = {self.latency!r}: a whole number of control periods >= 0")
+
+    @property
+    def active(self) -> bool:
+        return self.latency > 0 or any(v > 0 for v in self.noise.values())
+
+    def describe(self) -> str:
+        parts = [f"{k} noise sigma {v:g} {NOISE_UNITS[k]}" for k, v in self.noise.items() if v > 0]
+        if self.latency:
+            parts.append(f"input latency {self.latency} period(s)")
+        return (", ".join(parts) + f" (seed {self.seed})") if parts else "none"
+
+    def start(self, w0):
+        """A new run's noise generator and input queue: ``(sensor, delay)``, two callables
+        ``sensor(y) -> y_measured`` and ``delay(w) -> w_applied``."""
+        rng = np.random.default_rng(self.seed)
+        sigma = np.zeros(len(STATE_OUTPUTS))
+        for k, v in self.noise.items():
+            for o in NOISE_KEYS[k]:
+                sigma[STATE_OUTPUTS.index(o)] = v
+        queue = [np.asarray(w0, float).copy() for _ in range(self.latency)]
+
+        def sensor(y):
+            return y + sigma * rng.standard_normal(len(sigma)) if sigma.any() else y
+
+        def delay(w):
+            if not queue:
+                return w
+            queue.append(np.asarray(w, float).copy())
+            return queue.pop(0)
+
+        return sensor, delay
 
 
 @dataclass(frozen=True)
@@ -136,3 +195,28 @@ def check_reachable(path, cap: Capability) -> None:
                          f"{lim['omega_max']:g}] rad/s the vehicle turns at most {cap.kappa_max:.3g} 1/m (radius "
                          f"{1 / cap.kappa_max if cap.kappa_max > 0 else math.inf:.3g} m) in a steady turn, and "
                          f"{MARGIN:.0%} of it is allowed: use a larger radius, a lower speed or wider bounds")
+
+
+#: the probe manoeuvre: each track's change per period in units of PROBE_RATE x rate_max dt (a
+#: triangle of the track-speed difference: out, back through the centre to the other side, and back)
+PROBE_PATTERN = (1, 1, 1, -1, -1, -1, -1, -1, -1, 1, 1, 1)
+#: the probe's share of the rate limit (at the full rate, clipped at the bounds, the probe is harsher
+#: than tracking: on the asphalt Husky at 1 m/s it preferred the rollout that then tracked 3x worse)
+PROBE_RATE = 0.5
+
+
+def probe(plant, cap: Capability, limits: dict, dt: float):
+    """The plant's response to hard steering (:data:`PROBE_PATTERN` at :data:`PROBE_RATE` of the
+    rate limit, within the bounds) from the straight-ahead state at the path speed: ``(Y, W)``, the states
+    (:data:`STATE_OUTPUTS`) at each period and the inputs (``W[0]`` held before the first
+    period, ``W[k + 1]`` over period k). What :func:`tvharness.track.mpc.choose_substeps` scores
+    the predictions on."""
+    lo, hi, d = limits["omega_min"], limits["omega_max"], PROBE_RATE * limits["rate_max"] * dt
+    w = np.array([cap.omega_c, cap.omega_c])
+    Y = [plant.reset((0.0, 0.0, 0.0), cap.speed, w, t_stop=dt * (len(PROBE_PATTERN) + 1))]
+    W = [w]
+    for sgn in PROBE_PATTERN:
+        w = np.clip(w + sgn * d * np.array([-1.0, 1.0]), lo, hi)
+        Y.append(plant.step(w, dt))
+        W.append(w)
+    return np.array(Y), np.array(W)

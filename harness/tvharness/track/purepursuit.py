@@ -1,8 +1,10 @@
 """Pure pursuit, the baseline (Coulter 1992), for a skid-steered vehicle.
 
 Every period ``dt``: the vehicle's progress ``s0`` on the path (the same
-:class:`tvharness.paths.Projector` as the MPC's); the goal point on the path at
-``s0 + lookahead``; ``alpha`` the angle between the vehicle's heading and the line to
+:class:`tvharness.paths.Projector` as the MPC's); the lookahead scaled by the measured
+forward speed ``u``, ``L = max(lookahead, lookahead_gain * |u|)`` (``lookahead`` the
+shortest, in m; ``lookahead_gain`` in s: the time ahead); the goal point on the path at
+``s0 + L``; ``alpha`` the angle between the vehicle's heading and the line to
 the goal, ``d`` the distance to it; the arc through the goal has curvature
 ``kappa = 2 sin(alpha) / d``; the commanded yaw rate ``v kappa`` (``v`` the path
 speed) becomes track speeds through the plant's identified steady-state gains
@@ -27,7 +29,8 @@ class PurePursuit:
     def __init__(self, path, cap, tuning: dict):
         self.path, self.cap = path, cap
         self.dt = float(tuning["dt"])
-        self.L = float(tuning["lookahead"])
+        self.L_min = float(tuning["lookahead"])
+        self.k_L = float(tuning.get("lookahead_gain", 0.0))
         lim = path.limits
         self.lo, self.hi = lim["omega_min"], lim["omega_max"]
         self.dw = lim["rate_max"] * self.dt
@@ -40,9 +43,10 @@ class PurePursuit:
 
     def __call__(self, y):
         t0 = time.perf_counter()
-        X, Y, psi = (float(y[STATE_OUTPUTS.index(n)]) for n in ("X", "Y", "psi"))
+        X, Y, psi, u = (float(y[STATE_OUTPUTS.index(n)]) for n in ("X", "Y", "psi", "vx"))
         s0, _ = self.proj(X, Y)
-        (gx, gy), _, _ = self.path.at(s0 + self.L)
+        L = max(self.L_min, self.k_L * abs(u))
+        (gx, gy), _, _ = self.path.at(s0 + L)
         dx, dy = gx - X, gy - Y
         d = math.hypot(dx, dy)
         alpha = math.atan2(dy, dx) - psi
@@ -56,4 +60,4 @@ class PurePursuit:
         self.w_prev = w.copy()
         dt = time.perf_counter() - t0
         return w, {"status": "", "iter": 0, "fallback": "", "t_ref": dt, "t_lin": 0.0, "t_disc": 0.0,
-                   "t_build": 0.0, "t_qp": 0.0, "t_total": dt, "s": s0}
+                   "t_build": 0.0, "t_qp": 0.0, "t_total": dt, "s": s0, "lookahead": L}

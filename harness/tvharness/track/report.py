@@ -13,7 +13,10 @@ import numpy as np
 #: the issue's targets (docs/track.md)
 TARGET_RMSE_RATIO = 0.5
 TARGET_SOLVE_MS = 10.0
-COLORS = {"mpc": "tab:blue", "pp": "tab:orange"}
+#: issue 16 item 7: MPC on the FMU against the same MPC on B_eff kinematics, at 1.0 m/s and above
+TARGET_KINEMATIC_RATIO = 0.7
+TARGET_KINEMATIC_SPEED = 1.0
+COLORS = {"mpc": "tab:blue", "mpc_kin": "tab:green", "pp": "tab:orange"}
 #: QP failures listed per run in report.md (all of them are in the CSV)
 LIST_FAILURES = 30
 
@@ -85,7 +88,7 @@ def _row(m) -> list:
     sp = m["split_ms_median"]
     solve = (f"{m['solve_ms_median']:.2f} ({sp['t_ref']:.2f} / {sp['t_lin']:.2f} / {sp['t_disc']:.2f} / "
              f"{sp['t_build']:.2f} / {sp['t_qp']:.2f}); p95 {m['solve_ms_p95']:.2f}, max {m['solve_ms_max']:.2f}"
-             if m["controller"] == "mpc" else f"{m['solve_ms_median']:.3f}")
+             if m["controller"].startswith("mpc") else f"{m['solve_ms_median']:.3f}")
     return [m["label"], "yes" if m["finished"] else f"no ({m['progress']:.0%})", f"{m['rmse_lateral'] * 1e3:.3g}",
             f"{m['max_lateral'] * 1e3:.3g}", f"{m['effort_rms']:.3f}", f"{m['steer_rms']:.3f}",
             f"{m['rate_rms']:.3f}", solve, f"{m['plant_ms_median']:.3f}",
@@ -113,6 +116,10 @@ def targets(results) -> list:
             ratio = ms["mpc"]["rmse_lateral"] / max(ms["pp"]["rmse_lateral"], 1e-15)
             out.append((f"{name}: MPC lateral RMSE / pure pursuit's", ratio, TARGET_RMSE_RATIO,
                         ratio <= TARGET_RMSE_RATIO))
+        if path.speed >= TARGET_KINEMATIC_SPEED - 1e-9 and "mpc" in ms and "mpc_kin" in ms:
+            ratio = ms["mpc"]["rmse_lateral"] / max(ms["mpc_kin"]["rmse_lateral"], 1e-15)
+            out.append((f"{name}: MPC on the FMU, lateral RMSE / MPC on kinematics'", ratio,
+                        TARGET_KINEMATIC_RATIO, ratio <= TARGET_KINEMATIC_RATIO))
     solve = [t for _, (p, runs, _) in results.items() for r in runs if r.controller == "mpc"
              for t in (i["t_total"] * 1e3 for i in r.info)]
     if solve:
@@ -126,7 +133,8 @@ def markdown(results, meta) -> str:
     lines = ["# Path tracking: LTV MPC vs pure pursuit", "",
              f"FMU: `{meta['fmu']}`; plant and predictions with {meta['params_text']}; control period "
              f"{meta['dt']:g} s (one fmi2DoStep of the Co-Simulation FMU per period); MPC horizon "
-             f"{meta['horizon']} steps; solver OSQP {meta['osqp']}. Tuning: docs/track.md. Solve time: the "
+             f"{meta['horizon']} steps; solver OSQP {meta['osqp']}; disturbances: {meta.get('disturbance', 'none')}. "
+             "Tuning: docs/track.md. Solve time: the "
              "controller's wall time per period (for the MPC: reference + linearisation along the nominal "
              "trajectory through the FMU's Model Exchange directional derivatives + zero-order-hold "
              "discretisation + building the QP + OSQP's update and solve, per SQP iteration); the medians of the "
@@ -143,8 +151,9 @@ def markdown(results, meta) -> str:
                   f"[{path.limits['omega_min']:g}, {path.limits['omega_max']:g}] rad/s, rate "
                   f"{path.limits['rate_max']:g} rad/s^2 (both controllers); max curvature "
                   f"{path.max_curvature():.3g} 1/m (the vehicle: {cap.kappa_max:.3g} 1/m at the bounds).",
-                  "", _md_table([_row({**r.metrics(), "label": r.label}) for r in runs]), "",
-                  f"![{name}]({name}.png)", ""]
+                  "", _md_table([_row({**r.metrics(), "label": r.label}) for r in runs]), ""]
+        lines += [f"{r.label}'s prediction model: {r.tuning['kinematic']}." for r in runs if "kinematic" in r.tuning]
+        lines += [f"![{name}]({name}.png)", ""]
         for r in runs:
             m = r.metrics()
             if m["failures"]:

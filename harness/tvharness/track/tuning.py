@@ -19,6 +19,7 @@ MPC_KEYS = {
     "trust": (0.0, 1e4, False),        # rad/s: |w_k - nominal w_k| bound (0: none), the linear model's trust region
     "sqp_iterations": (1, 20, True),   # QPs per period at most (re-linearised along the last solution)
     "sqp_tol": (0.0, 1e4, False),      # rad/s: another QP while the solution moved more than this
+    "substeps": (0, 50, True),         # the nominal rollout: ROS2 steps per period, 0 linearised (default: auto)
     "corridor": (0.0, 1e3, False),     # m: hard |lateral error| bound on the predictions (0: none)
     "max_iter": (10, 1e6, True),       # OSQP iterations
     "eps": (1e-10, 1e-1, False),       # OSQP absolute and relative tolerance
@@ -30,16 +31,17 @@ MPC_DEFAULTS = {
     "q_speed": 1.0e4, "q_lateral_speed": 0.0, "q_yaw_rate": 1.0,
     "terminal": 5.0,
     "r_input": 1e-3, "r_rate": 0.05,
-    "trust": 1.0, "sqp_iterations": 3, "sqp_tol": 0.1, "corridor": 0.0,
+    "trust": 1.0, "sqp_iterations": 3, "sqp_tol": 0.1, "substeps": None, "corridor": 0.0,
     "max_iter": 4000, "eps": 1e-5,
 }
 
 PP_KEYS = {
     "dt": (1e-3, 1.0, False),          # control period (s)
-    "lookahead": (1e-3, 100.0, False),  # m: distance along the path to the goal point
+    "lookahead": (1e-3, 100.0, False),  # m: the shortest distance along the path to the goal point (L_min)
+    "lookahead_gain": (0.0, 100.0, False),  # s: L = max(lookahead, lookahead_gain * |u|), u the forward speed
 }
 
-PP_DEFAULTS = {"dt": 0.1, "lookahead": 0.05}
+PP_DEFAULTS = {"dt": 0.1, "lookahead": 0.05, "lookahead_gain": 0.0}
 
 
 def mpc_tuning(overrides: dict) -> dict:
