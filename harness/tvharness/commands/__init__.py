@@ -26,11 +26,11 @@ REPORT_BUGS_TO = ("the TrackedVehicle project's issue tracker (with the command 
                   "message and the traceback below)")
 
 from . import (bench, borealtc, calibrate, calibrate_table, export, generate, imports, linearize, manoeuvres,
-               sweep, track, validate)
+               sweep, track, track_study, validate)
 
 MODULES = {"manoeuvres": manoeuvres, "validate": validate, "generate": generate,
            "borealtc": borealtc, "sweep": sweep, "bench": bench,
-           "linearize": linearize, "track": track, "import": imports,
+           "linearize": linearize, "track": track, "track-study": track_study, "import": imports,
            "calibrate": calibrate, "calibrate-table": calibrate_table, "export-fmu": export}
 SUBCOMMANDS = list(MODULES)
 

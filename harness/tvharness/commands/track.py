@@ -75,7 +75,8 @@ def _controllers(text: str) -> list:
     return names
 
 
-def _overrides(text, what, keys) -> dict:
+def overrides(text, what, keys) -> dict:
+    """``--mpc``/``--pp``: tuning overrides, each key known and in range."""
     vals = parse_assignments(text, what)
     key = what.lstrip("-").replace("pp", "pure_pursuit")
     return check_tuning(what, {key: vals}, key, keys) if vals else {}
@@ -158,8 +159,8 @@ def run(args) -> int:
 
     controllers = _controllers(args.controllers)
     params = fmu_parameters(args.param, args.params, args.fmu, DEFAULT_PARAMS)
-    mpc_over = _overrides(args.mpc, "--mpc", MPC_KEYS)
-    pp_over = _overrides(args.pp, "--pp", PP_KEYS)
+    mpc_over = overrides(args.mpc, "--mpc", MPC_KEYS)
+    pp_over = overrides(args.pp, "--pp", PP_KEYS)
     models = controller_models(args.controller_model)
     kin = kinematic_spec(args.b_eff, args.params)
     dist = disturbance(args.noise, args.latency, args.seed)

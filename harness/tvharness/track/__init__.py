@@ -91,6 +91,7 @@ def track(specs, fmu, controllers=("mpc", "pp"), params=None, mpc_over=None, pp_
         raise InputError(f"--fmu {fmu}: {e} (the plant is the Co-Simulation interface)") from None
     if "mpc" in names:
         describe_me(fmu)
+    has_me = desc.md.modelExchange is not None
     try:
         params = check_parameters(fp, params)
     except ValueError as e:
@@ -100,7 +101,9 @@ def track(specs, fmu, controllers=("mpc", "pp"), params=None, mpc_over=None, pp_
     results = {}
     caps = {}
     with Fmu(fp, description=desc) as f, f.cosim("tvharness-plant") as runner:
-        model = f.model_exchange(params) if "mpc" in names else None
+        # the MPC's model, and the probe's of both MPCs' rollout (docs/track.md)
+        want_me = "mpc" in names or (has_me and "mpc_kin" in names)
+        model = f.model_exchange(params) if want_me else None
         try:
             plant = CoSimPlant(runner, params)
             for p in paths:
@@ -127,23 +130,34 @@ def _load_paths(specs) -> list:
     return paths
 
 
+def _auto_substeps(model, p, plant, cap, dt, cache):
+    """``substeps`` auto: the rollout whose one-period predictions of this plant come true best
+    on the probe manoeuvre (:func:`.plant.probe`, :func:`.mpc.choose_substeps`), scored with
+    ``model`` (the FMU's when it has Model Exchange: both MPCs then use the same rollout);
+    ``(substeps, {candidate: score})``, cached per capability, period and limits."""
+    key = (cap, dt, tuple(sorted(p.limits.items())), id(model))
+    if key not in cache:
+        Y, W = probe(plant, cap, p.limits, dt)
+        best, scores = choose_substeps(model, Y, W, dt)
+        cache[key] = best, {str(k): round(v, 4) for k, v in scores.items()}
+    return cache[key]
+
+
 def _run_one(c, p, plant, model, cap, ctx):
     """One controller (a :data:`CONTROLLERS` name) on path ``p``: its closed-loop :class:`~.loop.Run`."""
     kind, pred = CONTROLLERS[c]
     if kind == "mpc":
         t = mpc_tuning({**p.mpc, **(ctx["mpc_over"] or {})})
         m = model if pred == "fmu" else ctx["kinematic"].model(cap)
-        if t["substeps"] is None:  # auto: the rollout whose predictions of this plant come true best
-            key = (cap, t["dt"], tuple(sorted(p.limits.items())))
-            if key not in ctx["probes"]:
-                ctx["probes"][key] = probe(plant, cap, p.limits, t["dt"])
-            t["substeps"], scores = choose_substeps(m, *ctx["probes"][key], t["dt"])
-            t["substeps_probe"] = {str(k): round(v, 4) for k, v in scores.items()}
+        if t["substeps"] is None:
+            t["substeps"], t["substeps_probe"] = _auto_substeps(model if model is not None else m, p, plant, cap,
+                                                                t["dt"], ctx["probes"])
+        t["rollout"] = "linearised" if not t["substeps"] else f"nonlinear, {t['substeps']} ROS2 steps per period"
         if pred == "fmu":
             ctrl = Mpc(m, p, cap, t)
         else:
             ctrl = Mpc(m, p, cap, t, name=c, label="LTV MPC, kinematic (OSQP)")
-            t["kinematic"] = m.describe()
+            t["kinematic"], t["B_eff"] = m.describe(), m.B_eff
     else:
         t = pp_tuning({**p.pure_pursuit, **(ctx["pp_over"] or {})})
         ctrl = PurePursuit(p, cap, t)

@@ -27,7 +27,9 @@ Every period ``dt``, from the measured state ``x0``:
    only values change (``OSQP.update``), warm-started from the shifted solution.
    A sequential QP: while the solution moves more than ``sqp_tol`` from the nominal inputs,
    the nominal becomes the solution and steps 2-4 run again (up to ``sqp_iterations``).
-5. *Apply* ``w_0``. A QP that OSQP does not solve (primal infeasible, iteration limit,
+5. *Apply* ``w_0``. With ``delay`` = d > 0 (a known input latency of d periods), the plan
+   starts from the measured state carried forward through the d inputs sent but not yet
+   acting (:meth:`Mpc._ahead`). A QP that OSQP does not solve (primal infeasible, iteration limit,
    ...) is recorded for that period with its status and the controller falls back
    visibly: the previous plan's next input (or the last input, held), within the
    bounds and rate limits.
@@ -138,6 +140,7 @@ class Mpc:
         self.sqp_tol = float(tuning["sqp_tol"])
         # None ("auto"): track() resolves it by choose_substeps on the plant; built directly, linearised
         self.substeps = int(tuning["substeps"] or 0)
+        self.delay = int(tuning.get("delay", 0))
         # the states' scales of "moved" (another SQP iteration beyond one of them)
         self.scale = state_scale(model.state_names)
         self._build()
@@ -250,6 +253,19 @@ class Mpc:
         self.Xguess = None
         self.z = None
         self.w_prev = None if w_prev is None else np.asarray(w_prev, float)
+        # delay compensation: the inputs sent but not yet acting (oldest first), the one acting now
+        self.held = self.w_prev
+        self.pending = [] if w_prev is None else [self.w_prev.copy() for _ in range(self.delay)]
+
+    def _ahead(self, x0):
+        """``delay`` > 0: the measured state carried forward through the inputs already sent and
+        not yet acting (the model's own one-period predictions, :func:`one_step`): the state
+        at which this period's input will begin to act."""
+        x, prev = x0, self.held
+        for w in self.pending:
+            x = one_step(self.model, x, prev, w, self.dt, self.substeps)
+            prev = w
+        return x
 
     def _linearize(self, x0, w_prev, Ubar, Xguess=None):
         """The QP's model ``x_{k+1} = Ad_k x_k + Bd_k w_k + c_k`` along the nominal trajectory:
@@ -396,6 +412,12 @@ class Mpc:
         t0 = time.perf_counter()
         N, nx, nu, dt, path, cap = self.N, self.nx, self.nu, self.dt, self.path, self.cap
         x0 = np.asarray(y, float)[self.perm]
+        if self.delay:
+            if self.held is None:  # no reset with the held input: the plant holds the feed-forward
+                self.held = cap.inputs_for(path.speed, 0.0)
+                self.held = np.array([float(self.held[0]), float(self.held[1])])
+                self.pending = [self.held.copy() for _ in range(self.delay)]
+            x0 = self._ahead(x0)
         s0, _ = self.proj(x0[self.iX], x0[self.iY])
         v = path.speed
         xy, th, ka = path.at(s0 + v * dt * np.arange(0, N + 1))
@@ -477,4 +499,7 @@ class Mpc:
         self.x1_pred = X[0].copy()
         w = np.clip(np.clip(w, w_prev - self.dw, w_prev + self.dw), self.lo, self.hi)
         self.w_prev = w.copy()
+        if self.delay:
+            self.held = self.pending.pop(0)
+            self.pending.append(w.copy())
         return w

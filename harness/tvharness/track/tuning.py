@@ -21,6 +21,7 @@ MPC_KEYS = {
     "sqp_tol": (0.0, 1e4, False),      # rad/s: another QP while the solution moved more than this
     "substeps": (0, 50, True),         # the nominal rollout: ROS2 steps per period, 0 linearised (default: auto)
     "corridor": (0.0, 1e3, False),     # m: hard |lateral error| bound on the predictions (0: none)
+    "delay": (0, 50, True),            # periods of input latency the MPC compensates (predicts through)
     "max_iter": (10, 1e6, True),       # OSQP iterations
     "eps": (1e-10, 1e-1, False),       # OSQP absolute and relative tolerance
 }
@@ -31,7 +32,7 @@ MPC_DEFAULTS = {
     "q_speed": 1.0e4, "q_lateral_speed": 0.0, "q_yaw_rate": 1.0,
     "terminal": 5.0,
     "r_input": 1e-3, "r_rate": 0.05,
-    "trust": 1.0, "sqp_iterations": 3, "sqp_tol": 0.1, "substeps": None, "corridor": 0.0,
+    "trust": 1.0, "sqp_iterations": 3, "sqp_tol": 0.1, "substeps": None, "corridor": 0.0, "delay": 0,
     "max_iter": 4000, "eps": 1e-5,
 }
 
