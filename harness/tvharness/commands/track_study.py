@@ -13,7 +13,7 @@ from .args import calibration_b_eff, fmu_parameters, parse_assignments, say
 from .track import DEFAULT_PARAMS, add_disturbance_options, disturbance, overrides, speeds
 
 DEFAULT_SPEEDS = "0.3,0.6,1.0"
-DEFAULT_B_EFF = "calibration,plant,0.555,0.785,1.11,1.57,2.22"
+DEFAULT_B_EFF = "calibration,plant,0.785,1.11,1.57,2.22,3.14,4.44"
 
 
 def add_parser(sub):
