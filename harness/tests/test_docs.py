@@ -43,7 +43,7 @@ def test_every_document_the_shipped_files_cite_exists():
     files = [ROOT / "README.md", ROOT / "ARCHITECTURE.md", ROOT / "Makefile"]
     for pattern in ("calibrations/*.toml", "paths/*", "sweeps/*", "docs/*.md", "experiments/*.json",
                     "harness/tvharness/**/*.py", "data/borealtc/*.md"):
-        files += sorted(ROOT.glob(pattern))
+        files += sorted(p for p in ROOT.glob(pattern) if p.is_file())  # paths/husky/ is a folder
     cited = {}
     for f in files:
         for m in re.finditer(r"\bdocs/[A-Za-z0-9_.-]+\.md\b", f.read_text(encoding="utf-8", errors="replace")):

@@ -6,7 +6,7 @@ from tvharness import cli
 
 
 def test_subcommand_registry_lists_every_command():
-    assert cli.SUBCOMMANDS == ["manoeuvres", "validate", "generate", "borealtc", "sweep", "bench", "linearize", "track",
+    assert cli.SUBCOMMANDS == ["manoeuvres", "validate", "generate", "borealtc", "sweep", "bench", "linearize", "track", "track-study",
                                "import", "calibrate", "calibrate-table", "export-fmu"]
     p = cli.build_parser()
     choices = p._subparsers._group_actions[0].choices
