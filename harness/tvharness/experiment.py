@@ -37,6 +37,8 @@ import numpy as np
 from .errors import ExperimentError
 from .fmu.variables import Variable, parameters
 from .refmodel import PAPER_PARAMETERS
+from .currents import SENSES
+from .timing import TimeMap, check_time_map
 from .units import ROLE_DIMENSIONS, UNITS, lookup
 
 FORMAT = "tvharness-experiment/1"
@@ -63,12 +65,12 @@ KEYS = {
     "": ("format", "name", "manoeuvre", "description", "vehicle", "provenance", "files", "inputs", "pose",
          "imu", "currents", "truth", "trajectory", "reconstruction", "acceptance", "paper_reference"),
     "vehicle": ("name", "parameters"),
-    "file": ("path", "units", "time_offset"),
+    "file": ("path", "units", "time_offset", "time_map"),
     "inputs": ("file", "time", "left", "right", "source", "interpolation"),
     "pose": ("file", "time", "X", "Y", "psi"),
     "truth": ("file", "time", "X", "Y", "psi"),
     "imu": ("file", "time", "ax", "ay", "az", "gz", "gravity"),
-    "currents": ("file", "time", "left", "right"),
+    "currents": ("file", "time", "left", "right", "sense"),
     "reconstruction": ("method", "stationary", "lowpass_hz", "end_at_rest", "gyro_bias", "at_rest"),
     "acceptance": ("gate", "thresholds", "rationale", "basis"),
     "paper_reference": GATEABLE + ("source",),
@@ -246,6 +248,8 @@ class Experiment:
     pose: Signals | None = None     # values: X, Y[, psi]
     imu: Signals | None = None      # values: ax, ay[, az][, gz]
     currents: Signals | None = None  # values: left, right motor currents in A (optional)
+    #: what the current log measures of the motors' armature currents (:mod:`tvharness.currents`)
+    current_sense: str = "signed"
     truth: Signals | None = None    # optional true pose (synthetic runs): X, Y[, psi]
     gravity_included: bool = True
     trajectory: str = "pose"        # "pose" | "imu" | "none"
@@ -265,6 +269,9 @@ class Experiment:
     parameter_units: dict = field(default_factory=dict)   # as declared (after check_parameters)
     #: ``{file id: seconds}`` added to each file's time column (``files.<id>.time_offset``)
     time_offsets: dict = field(default_factory=dict)
+    #: ``{file id: [[t, offset], ...]}``: the drifting clocks (``files.<id>.time_map``, a
+    #: piecewise-linear offset of the file's own time, added after ``time_offset``)
+    time_maps: dict = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -591,7 +598,8 @@ def load_experiment(path, fmu=None, unknown_keys: str = "error") -> Experiment:
         currents=currents, truth=truth, gravity_included=gravity_included, trajectory=trajectory,
         reconstruction=recon, gate=gate, thresholds=dict(thresholds), acceptance=acc,
         paper_reference=paper_reference, meta=data, warnings=L.M.warnings, start_values=dict(head["parameters"]),
-        surface_speed=surface, time_offsets=L.time_offsets, **head)
+        surface_speed=surface, time_offsets=L.time_offsets, time_maps=L.time_maps,
+        current_sense=L.current_sense, **head)
     if fmu is not None or (surface and r is None):
         check_parameters(exp, fmu)
     return exp
@@ -607,6 +615,8 @@ class _Loader:
         self.tables: dict[str, Table] = {}
         self.time_cols: dict[str, str] = {}
         self.time_offsets: dict[str, float] = {}
+        self.time_maps: dict[str, list] = {}
+        self.current_sense = "signed"
 
     def header(self) -> dict:
         """format, name, manoeuvre, description, vehicle and its parameters, provenance, files."""
@@ -698,9 +708,22 @@ class _Loader:
                                            "and must be shorter than the run (a unit mistake? ms for s?)", fid)
             tab.data[tcol] = t + float(offset)
         self.time_offsets[fid] = float(offset)
+        if "time_map" in fm and tcol in tab.header:
+            self.apply_time_map(fid, fm["time_map"], tab, tcol, fpath)
         if tcol in tab.header:
             _time_warnings(M, tab, tcol)
         return tab
+
+    def apply_time_map(self, fid: str, knots, tab: Table, tcol: str, fpath: Path) -> None:
+        """``files.<id>.time_map``: checked (:func:`tvharness.timing.check_time_map`) and
+        added to the file's times (its own clock, before ``time_offset``)."""
+        M = self.M
+        t = tab.data[tcol] - self.time_offsets.get(fid, 0.0)
+        why = check_time_map(knots, float(t[-1] - t[0]))
+        if why:
+            raise M.err("time_map", f"files.{fid}.time_map ({fpath.name}): {why}", fid)
+        tab.data[tcol] = tab.data[tcol] + TimeMap([tuple(k) for k in knots]).offset(t)
+        self.time_maps[fid] = [[float(a), float(b)] for a, b in knots]
 
     def data_file(self, fid: str, rel: str) -> Path:
         """The resolved path of data file ``rel``; an error at ``fid`` when it is not a file."""
@@ -798,8 +821,12 @@ class _Loader:
     def currents(self, inputs: Signals) -> Signals | None:
         if "currents" not in self.data:
             return None
-        currents, _ = self.signals("currents", ("left", "right"), (), lambda r: "current")
+        currents, spec = self.signals("currents", ("left", "right"), (), lambda r: "current")
         _check_overlap(self.M, "currents", currents, inputs)
+        sense = self.M.get(spec, "sense", str, "signed", where="currents")
+        if sense not in SENSES:
+            raise self.M.err("sense", f"currents.sense must be one of {', '.join(SENSES)}, got {sense!r}")
+        self.current_sense = sense
         return currents
 
     def trajectory(self, pose, imu, inputs) -> str:
