@@ -228,10 +228,10 @@ def test_ros2_rollout_and_the_probe_choose_the_better_prediction():
     assert len(Y) == len(W) == 13 and np.ptp(W[:, 1] - W[:, 0]) > 5.0  # it steered both ways
     # ROS2 sub-steps predict the plant (RK4 at 1 ms) far better than the linearisation at the input before
     err = {s: max(np.max(np.abs(one_step(m, Y[k], W[k], W[k + 1], 0.1, s) - Y[k + 1])) for k in range(12))
-           for s in (0, 4)}
-    assert err[4] < 0.2 * err[0], err
+           for s in (0, 4, 8)}
+    assert err[8] < err[4] < 0.2 * err[0], err
     best, scores = choose_substeps(m, Y, W, 0.1)
-    assert best == 4 and scores[4] < scores[0]
+    assert best == 8 and scores[8] < scores[0]
     # on the stand-in without saturation both are as good (within 1 %): the cheaper, linearised, wins
     lin = StandInModel()
     Y2, W2 = probe(StandInPlant(lin), lin.capability(0.1), {"omega_min": -8.0, "omega_max": 8.0,
@@ -275,7 +275,7 @@ def test_husky_corner_mpc_on_the_fmu_beats_the_kinematic_mpc(fmu, tmp_path):
     m = {r.controller: r.metrics() for r in runs}
     t = {r.controller: r.tuning for r in runs}
     assert [r.controller for r in runs] == ["mpc", "mpc_kin", "pp"] and all(x["finished"] for x in m.values())
-    assert t["mpc"]["substeps"] == 4 and t["mpc_kin"]["substeps"] == 4  # the probe: the nonlinear rollout, both
+    assert t["mpc"]["substeps"] == 8 and t["mpc_kin"]["substeps"] == 8  # the probe: the nonlinear rollout, both
     assert t["mpc_kin"]["B_eff"] == pytest.approx(2 * 0.2775 / cap.yaw_ratio)
     assert m["mpc"]["rmse_lateral"] < 0.7 * m["mpc_kin"]["rmse_lateral"], (m["mpc"], m["mpc_kin"])
     assert m["mpc"]["max_lateral"] < 0.01

@@ -49,8 +49,10 @@ from .plant import STATE_OUTPUTS
 SOLVED = ("solved", "solved inaccurate")
 #: ROS2's gamma (1 + 1/sqrt(2): L-stable)
 ROS2_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
-#: the rollouts ``substeps = None`` (auto) chooses from: the linearised one and 4 ROS2 steps per period
-AUTO_SUBSTEPS = (0, 4)
+#: the rollouts ``substeps = None`` (auto) chooses from: the linearised one and 8 ROS2 steps per
+#: period (4 predicted the Husky's yaw rate half as well and left its MPC on the FMU sensitive:
+#: docs/track.md)
+AUTO_SUBSTEPS = (0, 8)
 
 
 def ros2_period(der, Wi, x, w, h: float, m: int):
