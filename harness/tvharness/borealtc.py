@@ -34,9 +34,20 @@ spread over the wheelbase). Sources, and which values are guesses:
 - ``l`` = 0.256 m: half the 0.512 m wheelbase (SOURCE.md: "about 0.51 m");
 - ``I`` = 5.95 kg m^2: **guess**, a uniform 0.99 x 0.67 m box of 50 kg, m (L^2 + W^2) / 12;
 - ``A`` = 0.05 m^2: **guess** (F_max = A c + m g tan(phi) barely depends on it);
-- ``k`` = ``k_y`` = 0.025 m: **guesses** (Table 1's 6 mm scaled with the contact length);
-- ``mu_x``, ``mu_y``, ``phi`` per terrain (:data:`TERRAINS`): **guesses** from typical
-  rolling-resistance and friction values; what the calibration is for.
+- drivetrain (docs/model.md eqs (24)-(27); Clearpath's Husky A200 user manual: 24 V battery,
+  motors rated 8 A continuous, 400 W drive power, 1.0 m/s top speed): ``gear_ratio`` = 1 (the
+  gearbox ratio is not published: with G = 1, ``k_t`` is the torque constant at the wheel;
+  only k_t G eta is identifiable anyway), ``k_t`` = 3.2 N m/A (**derived**: the back-EMF at
+  the 6.06 rad/s top speed must stay under the 24 V, k_t G <= 3.96 V s/rad; 0.8 of it for the
+  controller's headroom), ``eta_gear`` = 0.8, ``R_a`` = 0.3 ohm, ``I_0`` = 1.5 A (**guesses**:
+  the 2-3 A both motors draw driving straight on asphalt, where rolling resistance needs
+  about 0.3 A), ``tau_c`` = ``b_v`` = 0 (folded into I_0: no current rise with speed in the
+  logs);
+- ``mu_x``, ``mu_y``, ``phi``, ``k``, ``k_y`` per terrain (:data:`TERRAINS`): the medians of
+  the calibration's priors, which give their literature sources
+  (harness/tvharness/calibrate/priors.toml); what the calibration is for.
+- the current log: amperes without a direction (:data:`CURRENT_SENSE`: every value is
+  >= 0, reversing and braking included).
 
 There is no ground-truth pose: the runs are compared on yaw rate, heading (the
 integrated gyro), accelerations and motor currents; they are report-only (no gate).
@@ -62,16 +73,23 @@ RUNS = {
     "borealtc_asphalt": ("ASPHALT", "00"),
     "borealtc_sandy_loam": ("SANDY_LOAM", "01"),
 }
-HUSKY = {"m": 50.0, "r": 0.165, "b": 0.2775, "l": 0.256, "I": 5.95, "A": 0.05, "k": 0.025,
-         "lateral_law": 1, "k_y": 0.025}
-#: per-terrain guesses (rolling resistance mu_x, lateral friction mu_y, friction angle phi [rad])
+HUSKY = {"m": 50.0, "r": 0.165, "b": 0.2775, "l": 0.256, "I": 5.95, "A": 0.05,
+         "lateral_law": 1,
+         # drivetrain (docs/model.md eqs (24)-(27)): G = 1, so k_t is the torque constant at the wheel
+         "gear_ratio": 1.0, "k_t": 3.2, "eta_gear": 0.8, "R_a": 0.3, "I_0": 1.5, "tau_c": 0.0, "b_v": 0.0}
+#: per-terrain guesses, the medians of the calibration's priors (harness/tvharness/calibrate/priors.toml,
+#: with their sources): rolling resistance mu_x, lateral friction mu_y, friction angle phi [rad], shear
+#: moduli k, k_y [m]
 TERRAINS = {
-    "ASPHALT": {"mu_x": 0.03, "mu_y": 0.70, "phi": 0.67},
-    "FLOORING": {"mu_x": 0.03, "mu_y": 0.50, "phi": 0.54},
-    "ICE": {"mu_x": 0.02, "mu_y": 0.10, "phi": 0.15},
-    "SANDY_LOAM": {"mu_x": 0.08, "mu_y": 0.50, "phi": 0.50},
-    "SNOW": {"mu_x": 0.06, "mu_y": 0.35, "phi": 0.34},
+    "ASPHALT": {"mu_x": 0.02, "mu_y": 0.75, "phi": 0.70, "k": 0.015, "k_y": 0.015},
+    "FLOORING": {"mu_x": 0.02, "mu_y": 0.50, "phi": 0.54, "k": 0.015, "k_y": 0.015},
+    "ICE": {"mu_x": 0.015, "mu_y": 0.10, "phi": 0.10, "k": 0.01, "k_y": 0.01},
+    "SANDY_LOAM": {"mu_x": 0.08, "mu_y": 0.50, "phi": 0.50, "k": 0.025, "k_y": 0.025},
+    "SNOW": {"mu_x": 0.05, "mu_y": 0.20, "phi": 0.35, "k": 0.02, "k_y": 0.02},
 }
+#: what BorealTC's current log measures of the armature currents (tvharness.currents): amperes
+#: without a direction (every logged current is >= 0, reversing and braking included)
+CURRENT_SENSE = "magnitude"
 CITATION = ("LaRocque, Guimont-Martin, Duclos, Giguère, Pomerleau: \"Proprioception Is All You Need: "
             "Terrain Classification for Boreal Forests\", 2024, arXiv:2403.16877")
 IMU_COLUMNS = ("time", "wx", "wy", "wz", "ax", "ay", "az")
@@ -172,12 +190,19 @@ def _run_index(imu_csv: Path) -> str:
 
 
 def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, window=None,
-               time_offset="auto", clock="map", force=False, note=None) -> dict:
+               time_offset="auto", clock="map", force=False, note=None, imu_decimate=1) -> dict:
     """Convert one BorealTC run (see the module doc); returns what was decided
     (``{"metadata": path, "lag": LagEstimate, "time_offset": s, "time_map": TimeMap, ...}``).
     ``clock``: ``"map"`` (the wheel log's drifting clock as a time map where it is
-    identifiable, default) or ``"offset"`` (one constant offset). InputError on bad input
-    (the files, the window, an ``out`` that would overwrite something)."""
+    identifiable, default) or ``"offset"`` (one constant offset). ``imu_decimate``: with
+    ``copy``, the IMU copy keeps the mean of every ``imu_decimate`` consecutive samples
+    (100 Hz -> 50 Hz with 2: half the size; the comparisons low-pass the IMU at 2 Hz).
+    InputError on bad input (the files, the window, an ``out`` that would overwrite
+    something)."""
+    if not (isinstance(imu_decimate, int) and not isinstance(imu_decimate, bool) and 1 <= imu_decimate <= 10):
+        raise InputError(f"--imu-decimate must be an integer from 1 to 10, got {imu_decimate!r}")
+    if imu_decimate > 1 and not copy:
+        raise InputError("--imu-decimate needs --copy (the originals are never changed)")
     if clock not in ("map", "offset"):
         raise InputError(f"--clock must be 'map' or 'offset', got {clock!r}")
     imu_csv, pro_csv, out = Path(imu_csv), Path(pro_csv), Path(out)
@@ -199,35 +224,44 @@ def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, wi
         name = f"borealtc_{terrain.lower()}_{idx}"
         if window is not None:
             name += f"_{float(window[0]):g}-{float(window[1]):g}s"
-    # the lag: on the window when there is one (clocks may drift over a long run), else the run
-    lag = estimate_lag(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"],
-                       window=None if window is None else (float(window[0]), float(window[1])))
-    offset = _offset(time_offset, lag, imu, pro)
-    tmap = TimeMap([], "not used")
-    if time_offset == "auto" and clock == "map":
-        tmap = estimate_time_map(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"],
-                                 window=None if window is None else (float(window[0]), float(window[1])))
-        if len(tmap.knots) >= 2:
-            offset = 0.0      # the map carries the whole offset
-        else:
-            tmap = TimeMap([], tmap.how + "; one offset instead", tmap.windows)
+    lag, offset, tmap = wheel_clock(pro, imu, window=window, time_offset=time_offset, clock=clock)
     t_pro = tmap.apply(pro["time"]) + offset  # the wheel log on the IMU's clock
     keep_i, keep_p = _keep(window, copy, imu, t_pro)
     ti, tp = imu["time"][keep_i], t_pro[keep_p]
     vL, vR = pro["velL"][keep_p], pro["velR"][keep_p]
-    rc = _reconstruction_settings(ti, tp, vL, vR, {c: imu[c][keep_i] for c in ("ax", "ay", "az", "wz")})
+    rc = reconstruction_settings(ti, tp, vL, vR, {c: imu[c][keep_i] for c in ("ax", "ay", "az", "wz")})
     out = out.absolute()
     targets, imu_out, pro_out = _targets(out, imu_csv, pro_csv, copy, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     if copy:
-        _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p)
+        _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p, imu_decimate)
     params = {**HUSKY, **TERRAINS[terrain], "V0": round(0.5 * (float(vL[0]) + float(vR[0])), 6)}
     meta = _metadata(name, terrain, idx, note, params, imu_csv, pro_csv, copy, window, (offset, tmap), time_offset,
-                     lag, rc, os.path.relpath(imu_out, out.parent), os.path.relpath(pro_out, out.parent))
+                     lag, rc, os.path.relpath(imu_out, out.parent), os.path.relpath(pro_out, out.parent),
+                     imu_decimate=imu_decimate)
     out.write_text(json.dumps(meta, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
     return {"metadata": out, "name": name, "lag": lag, "time_offset": offset, "time_map": tmap, "gyro_bias": rc["bias"],
             "auto_check": rc["auto_check"], "reconstruction": rc["note"], "duration": float(ti[-1] - ti[0]),
             "files": targets}
+
+
+def wheel_clock(pro, imu, *, window=None, time_offset="auto", clock="map"):
+    """``(lag, offset, TimeMap)``: the wheel log's clock against the IMU's (``pro``: ``time``,
+    ``velL``, ``velR``; ``imu``: ``time``, ``wz``), as every importer decides it (see the
+    module doc): the lag on the window when there is one (clocks may drift over a long run),
+    the time map with ``clock="map"`` where it has two knots or more (then the offset is 0:
+    the map carries it), else one offset."""
+    win = None if window is None else (float(window[0]), float(window[1]))
+    lag = estimate_lag(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"], window=win)
+    offset = _offset(time_offset, lag, imu, pro)
+    tmap = TimeMap([], "not used")
+    if time_offset == "auto" and clock == "map":
+        tmap = estimate_time_map(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"], window=win)
+        if len(tmap.knots) >= 2:
+            offset = 0.0      # the map carries the whole offset
+        else:
+            tmap = TimeMap([], tmap.how + "; one offset instead", tmap.windows)
+    return lag, offset, tmap
 
 
 def _offset(time_offset, lag, imu, pro) -> float:
@@ -266,7 +300,7 @@ def _keep(window, copy, imu, t_pro):
     return keep_i, keep_p
 
 
-def _reconstruction_settings(ti, tp, vL, vR, imu) -> dict:
+def reconstruction_settings(ti, tp, vL, vR, imu) -> dict:
     """The reconstruction section for the run (see the module doc), the gyro bias, the
     standstills, the check of what ``stationary: "auto"`` would find, and a note."""
     stills = find_standstills(tp, vL, vR)
@@ -313,10 +347,14 @@ def _targets(out: Path, imu_csv: Path, pro_csv: Path, copy: bool, force: bool):
     return targets, imu_out, pro_out
 
 
-def _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p) -> None:
-    _write_csv(imu_out, ["time", "wz", "ax", "ay", "az"],
-               [imu[c][keep_i] for c in ("time", "wz", "ax", "ay", "az")],
-               [COPY_FORMAT[c] for c in ("time", "wz", "ax", "ay", "az")])
+def _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p, decimate=1) -> None:
+    cols = [imu[c][keep_i] for c in ("time", "wz", "ax", "ay", "az")]
+    fmts = [COPY_FORMAT[c] for c in ("time", "wz", "ax", "ay", "az")]
+    if decimate > 1:
+        n = len(cols[0]) // decimate * decimate
+        cols = [c[:n].reshape(-1, decimate).mean(axis=1) for c in cols]
+        fmts[0] = "%.3f"
+    _write_csv(imu_out, ["time", "wz", "ax", "ay", "az"], cols, fmts)
     # the copy keeps the wheel log's own clock (the offset stays in the metadata)
     _write_csv(pro_out, ["time", "curL", "curR", "velL", "velR"],
                [pro["time"][keep_p]] + [pro[c][keep_p] for c in ("curL", "curR", "velL", "velR")],
@@ -324,7 +362,7 @@ def _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p) -> None:
 
 
 def _metadata(name, terrain, idx, note, params, imu_csv, pro_csv, copy, window, clock, time_offset, lag, rc,
-              imu_rel, pro_rel) -> dict:
+              imu_rel, pro_rel, imu_decimate=1) -> dict:
     """The experiment metadata (``tvharness-experiment/1``) of an imported run; ``clock``:
     ``(offset, TimeMap)`` of the wheel log."""
     offset, tmap = clock
@@ -335,8 +373,11 @@ def _metadata(name, terrain, idx, note, params, imu_csv, pro_csv, copy, window, 
     how = ("estimated time map (drifting clock)" if tmap.knots else
            "estimated lag" if time_offset == "auto" and lag.identifiable else
            "lag not identifiable: 0" if time_offset == "auto" else "given")
+    decimate = imu_decimate
     conversion = ("copied: IMU columns time, wz, ax, ay, az (gyro x/y dropped: unused), "
-                  "time to 0.01 s, gyro to 1e-5 rad/s, accelerations to 1e-4 m/s^2; wheel log unchanged but "
+                  + (f"the mean of every {decimate} samples ({100 // decimate} Hz), time to 0.001 s, "
+                     if decimate > 1 else "time to 0.01 s, ")
+                  + "gyro to 1e-5 rad/s, accelerations to 1e-4 m/s^2; wheel log unchanged but "
                   "for digits (time 1e-6 s, speeds 1e-6 m/s, currents 0.01 A)" if copy else
                   "none: the metadata points at the original files")
     if window is not None:
@@ -376,7 +417,7 @@ def _metadata(name, terrain, idx, note, params, imu_csv, pro_csv, copy, window, 
                    "interpolation": "linear"},
         "imu": {"file": "imu", "time": "time", "ax": "ax", "ay": "ay", "az": "az", "gz": "wz",
                 "gravity": "included"},
-        "currents": {"file": "pro", "time": "time", "left": "curL", "right": "curR"},
+        "currents": {"file": "pro", "time": "time", "left": "curL", "right": "curR", "sense": CURRENT_SENSE},
         "trajectory": "none",
         "reconstruction": rc["recon"],
         "acceptance": {"gate": False, "rationale": "report only: real run without a ground-truth pose"},
