@@ -125,12 +125,12 @@ declare_variables! {
         slip_r: f64 => "slip_R" @ SLIP_R = 19,
             "Right track slip i_R, eq (6) (sign fixed, driving positive)", unit "1",
             depends [VX, YAW_RATE, OMEGA_R, R, B, V_EPS];
-        f_tl: f64 => "F_TL" @ F_TL = 20, "Left tractive force F_T,L, eq (4)", unit "N",
+        f_tl: f64 => "F_TL" @ F_TL = 20, "Left tractive force F_T,L, eq (4) (contact = 1: the sum over the left wheels, eq (29))", unit "N",
             depends [VX, YAW_RATE, OMEGA_L, R, A, C, K, B, L, M, PHI, G, V_EPS, TRACTION_LAW, CONTACT, A_W];
-        f_tr: f64 => "F_TR" @ F_TR = 21, "Right tractive force F_T,R, eq (4)", unit "N",
+        f_tr: f64 => "F_TR" @ F_TR = 21, "Right tractive force F_T,R, eq (4) (contact = 1: the sum over the right wheels, eq (29))", unit "N",
             depends [VX, YAW_RATE, OMEGA_R, R, A, C, K, B, L, M, PHI, G, V_EPS, TRACTION_LAW, CONTACT, A_W];
         d_s: f64 => "d_s" @ D_S = 22,
-            "Offset of the instantaneous centre of rotation d_s, eqs (11)-(13)", unit "m",
+            "Offset of the instantaneous centre of rotation d_s, eqs (11)-(13) (contact = 1: l F_y/(mu_y m g), eq (31))", unit "m",
             depends [VX, VY, YAW_RATE, OMEGA_L, OMEGA_R, R, MU_Y, L, M, G, K_Y, V_EPS, LATERAL_LAW, COUPLING, CONTACT, N_WHEELS, A_W];
         current_l: f64 => "current_L" @ CURRENT_L = 23,
             "Left motor armature current I_L, eqs (24)-(26) (positive when the motor drives forward)", unit "A",
@@ -155,11 +155,11 @@ declare_variables! {
         c: f64 = 0.6895 => "c" @ C = 102,
             "Apparent soil cohesion c, eq (5), Table 1 (printed value)", unit "Pa", min 0.0, max 1e7;
         k: f64 = 0.006 => "k" @ K = 103,
-            "Shear deformation modulus K, eq (4), Table 1", unit "m", min 1e-6, max 10.0;
+            "Shear deformation modulus K, eq (4), Table 1 (contact = 1: over the patch length a_w, eq (29))", unit "m", min 1e-6, max 10.0;
         mu_x: f64 = 0.2 => "mu_x" @ MU_X = 104,
             "Longitudinal resistance coefficient mu_x, eq (9), Table 1", unit "1", min 0.0, max 5.0;
         mu_y: f64 = 0.55 => "mu_y" @ MU_Y = 105,
-            "Lateral friction coefficient mu_y, eq (10), Table 1", unit "1", min 0.0, max 5.0;
+            "Lateral friction coefficient mu_y, eq (10), Table 1 (contact = 1: the coefficient proper, lateral capacity mu_y m g, eq (30))", unit "1", min 0.0, max 5.0;
         b: f64 = 0.0925 => "b" @ B = 106,
             "Half track width b (centre to track), eqs (3), (7)-(8), Table 1", unit "m", min 1e-3, max 10.0;
         l: f64 = 0.1425 => "l" @ L = 107,
@@ -169,7 +169,7 @@ declare_variables! {
         m: f64 = 1.7 => "m" @ M = 109,
             "Vehicle mass m, eqs (1)-(2), (5), (9)-(10), Table 1", unit "kg", min 1e-3, max 1e6;
         phi: f64 = 0.5934 => "phi" @ PHI = 110,
-            "Soil internal friction angle phi, eq (5), Table 1", unit "rad", min 0.0, max 1.5;
+            "Soil internal friction angle phi, eq (5), Table 1 (contact = 1: per wheel N_w tan(phi), eq (29))", unit "rad", min 0.0, max 1.5;
         g: f64 = 9.81 => "g" @ G = 111,
             "Gravitational acceleration g, eqs (5), (9)-(10)", unit "m/s2", min 0.01, max 100.0;
         v0: f64 = 0.228 => "V0" @ V0 = 112,

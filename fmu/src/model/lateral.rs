@@ -20,7 +20,7 @@
 //! makes the law continuous through `ω = 0`.
 //!
 //! Integration (exact, closed form): along the distance travelled
-//! `s ∈ [0, 2l]` since entry, `V = V_e + κ s` is linear and
+//! `s ∈ [0, 2l]` since entry (`[0, a_w]` on a wheel's patch), `V = V_e + κ s` is linear and
 //! `J = j/K_y = a s + b s²` quadratic. `[0, 2l]` is split at the sliding zero
 //! (the vertex of `J`), at the zero of `J` after it and at `|J| = 1`; each
 //! piece's integrals are written in closed form from its ends and the values
@@ -28,6 +28,13 @@
 //! dual numbers differentiate the closed form (the derivative is exact); the
 //! default solver's Jacobian is the same integrals' analytic gradient
 //! ([`side_jac`], Leibniz's rule, in the same pass).
+//!
+//! The wheel contact (`contact = 1`, docs/model.md eqs (28)–(31)): the same
+//! law on each wheel's contact patch `[x_i − a_w/2, x_i + a_w/2]`, a tread
+//! element entering at the patch's own leading edge, with the load per unit
+//! length `μ_y N_w / a_w` ([`Consts::q_y`]); a side's force and moment are
+//! the sums over its patches ([`Consts::patches`]; the track is the one
+//! patch `[−l, l]`, with the operations written for it before, bit for bit).
 //!
 //! Mirror symmetry is exact: the integrals are odd in `(V_e, κ)` and are
 //! evaluated in a canonical sign (`V_e > 0`, or `V_e = 0 < κ`) and negated

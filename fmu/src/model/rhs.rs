@@ -14,10 +14,11 @@
 //! are frozen ([`Regime`], used by [`super::hybrid`] for Model Exchange).
 //!
 //! The default solver's 3×3 Jacobian comes from the same code
-//! ([`velocity_rhs_jac`]: `vel_core_impl::<f64, true>`): with `JAC` the pass
+//! ([`eval_motion_jac`]: `vel_core_impl::<f64, true, false>`; [`velocity_rhs_jac`]
+//! with the output-only signals): with `JAC` the pass
 //! also accumulates the analytic derivatives of the active branches, in
 //! `f64`, next to the values (both lateral laws; lateral law 1's from
-//! [`lateral::track_jac`]). Without it that code is compiled out, so the
+//! [`lateral::side_jac`]). Without it that code is compiled out, so the
 //! `f64` model path is the generic code alone. The tests check the Jacobian
 //! against the dual numbers and the law-0 values and Jacobian bitwise
 //! against the hand-written code this replaced (kept in the tests).
@@ -1243,6 +1244,11 @@ mod tests {
                 velocity_rhs(&c, 0.1, 0.0, 0.0, [5.0, 5.0]).signals.f_tl
             };
             assert!((1..=8).all(|n| f(n) == f(2)));
+            // Eq (31): d_s = l F_y/(mu_y m g), the fraction of the lateral capacity times l.
+            let c = Consts::new(&p, &Options { traction_law: law, contact: Contact::Wheels, ..Options::default() });
+            let s = velocity_rhs(&c, 0.08, 0.003, 0.3, [4.0, 2.0]).signals;
+            let d_s = p.l * s.ay * p.m / (p.mu_y * p.m * p.g);
+            assert!(s.ay != 0.0 && (s.d_s - d_s).abs() < 1e-15 * p.l, "{} vs {d_s}", s.d_s);
             // Hand value, Janosi-Hanamoto: i = (0.125 - 0.1)/0.125 = 0.2, x = i a_w / K = 5/3.
             if law == TractionLaw::JanosiHanamoto {
                 let x: f64 = 0.2 * a_w / p.k;
