@@ -14,10 +14,11 @@
 //! are frozen ([`Regime`], used by [`super::hybrid`] for Model Exchange).
 //!
 //! The default solver's 3×3 Jacobian comes from the same code
-//! ([`velocity_rhs_jac`]: `vel_core_impl::<f64, true>`): with `JAC` the pass
+//! ([`eval_motion_jac`]: `vel_core_impl::<f64, true, false>`; [`velocity_rhs_jac`]
+//! with the output-only signals): with `JAC` the pass
 //! also accumulates the analytic derivatives of the active branches, in
 //! `f64`, next to the values (both lateral laws; lateral law 1's from
-//! [`lateral::track_jac`]). Without it that code is compiled out, so the
+//! [`lateral::side_jac`]). Without it that code is compiled out, so the
 //! `f64` model path is the generic code alone. The tests check the Jacobian
 //! against the dual numbers and the law-0 values and Jacobian bitwise
 //! against the hand-written code this replaced (kept in the tests).
@@ -25,6 +26,7 @@
 pub use super::consts::Consts;
 pub use super::scalar::{abs_g, cst, sign, Dual64, DualNum, DualStruct, Scalar};
 
+use super::drivetrain;
 use super::lateral;
 use super::params::{LateralLaw, Options, Params, TractionLaw};
 use super::{Signals, SignalsOf, State};
@@ -309,17 +311,20 @@ pub fn vel_core<D: Scalar>(
     omega: [D; 2],
     frozen: Option<&[Regime; 3]>,
 ) -> VelG<D> {
-    vel_core_impl::<D, false>(c, u, v, r, omega, frozen).0
+    vel_core_impl::<D, false, true>(c, u, v, r, omega, frozen).0
 }
 
 /// [`vel_core`]; with `JAC`, also the analytic 3×3 Jacobian `∂(u̇, v̇, ṙ)/∂(u,
 /// v, r)` on the active branches (in `f64`, from the real parts: meant for
-/// `D = f64`). Without `JAC` the Jacobian's code is compiled out.
+/// `D = f64`). Without `JAC` the Jacobian's code is compiled out. Without
+/// `OUT` so are the output-only signals, which never feed back into the
+/// motion (the motor currents and power, eqs (24)–(27): 0 then); the
+/// solvers' [`eval_motion`] and [`eval_motion_jac`].
 ///
 /// Lateral law 0 performs exactly the operations of the hand-written code
 /// this replaced, values and Jacobian (bitwise equal, checked in the tests).
 #[inline(always)]
-fn vel_core_impl<D: Scalar, const JAC: bool>(
+fn vel_core_impl<D: Scalar, const JAC: bool, const OUT: bool>(
     c: &Consts,
     u: D,
     v: D,
@@ -403,15 +408,15 @@ fn vel_core_impl<D: Scalar, const JAC: bool>(
             // both tracks, no stiction.
             let (rho_l, rho_r) = (omega[0] * c.r, omega[1] * c.r);
             let (fl, ml, fr, mr, g_fy, g_mz) = if JAC {
-                let (fl, ml, gl) = lateral::track_jac(c, v.re(), r.re(), rho_l.re());
-                let (fr, mr, gr) = lateral::track_jac(c, v.re(), r.re(), rho_r.re());
+                let (fl, ml, gl) = lateral::side_jac(c, v.re(), r.re(), rho_l.re());
+                let (fr, mr, gr) = lateral::side_jac(c, v.re(), r.re(), rho_r.re());
                 let g_fz = scale3(c.b, axpy3(-1.0, g_tl, g_tr));
                 let g_fy = [0.0, gl.f_v + gr.f_v, gl.f_r + gr.f_r];
                 let g_mz = [g_fz[0], g_fz[1] + (gl.m_v + gr.m_v), g_fz[2] + (gl.m_r + gr.m_r)];
                 (D::from(fl), D::from(ml), D::from(fr), D::from(mr), g_fy, g_mz)
             } else {
-                let (fl, ml) = lateral::track(c, v, r, rho_l);
-                let (fr, mr) = lateral::track(c, v, r, rho_r);
+                let (fl, ml) = lateral::side(c, v, r, rho_l);
+                let (fr, mr) = lateral::side(c, v, r, rho_r);
                 (fl, ml, fr, mr, [0.0; 3], [0.0; 3])
             };
             let f_y = fl + fr;
@@ -420,7 +425,7 @@ fn vel_core_impl<D: Scalar, const JAC: bool>(
             (f_y, m_z, Regime::SMOOTH, Regime::SMOOTH, (z, z), (z, z), g_fy, g_mz)
         }
     };
-    let d_s = f_y * c.inv_4fy;
+    let d_s = f_y * c.ds_coef; // eq (13); wheels eq (31)
     let ax = f_x * c.inv_m;
     let ay = f_y * c.inv_m;
     let (du, dv) = if c.coupling {
@@ -429,6 +434,13 @@ fn vel_core_impl<D: Scalar, const JAC: bool>(
         (ax, ay)
     };
     let dr = m_z * c.inv_i;
+    // Eqs (24)–(27): motor currents and electrical power (outputs only).
+    let ((current_l, power_l), (current_r, power_r)) = if OUT {
+        (drivetrain::motor(&c.drive, f_tl, omega[0]), drivetrain::motor(&c.drive, f_tr, omega[1]))
+    } else {
+        let z = D::zero();
+        ((z, z), (z, z))
+    };
     let jac = if JAC {
         let mut j_u = scale3(1.0 / c.m, g_fx);
         let mut j_v = scale3(1.0 / c.m, g_fy);
@@ -452,6 +464,10 @@ fn vel_core_impl<D: Scalar, const JAC: bool>(
             f_tl,
             f_tr,
             d_s,
+            current_l,
+            current_r,
+            power_l,
+            power_r,
         },
         regimes: [reg_u, reg_v, reg_r],
         stiction_forces: [(f_t, cap_u), st_v, st_r],
@@ -607,7 +623,7 @@ fn vel_rhs_of(g: &VelG<f64>) -> VelRhs {
 /// (both lateral laws).
 #[inline(always)]
 pub fn velocity_rhs_jac(c: &Consts, u: f64, v: f64, r: f64, omega: [f64; 2]) -> (VelRhs, Jac3) {
-    let (g, jac) = vel_core_impl::<f64, true>(c, u, v, r, omega, None);
+    let (g, jac) = vel_core_impl::<f64, true, true>(c, u, v, r, omega, None);
     (vel_rhs_of(&g), jac)
 }
 
@@ -650,11 +666,20 @@ pub fn eval(c: &Consts, y: &State, omega: [f64; 2]) -> (State, VelRhs) {
     ([k[0], k[1], k[2], vr.dvel[0], vr.dvel[1], vr.dvel[2]], vr)
 }
 
-/// [`eval`] plus the velocity Jacobian and `(sin ψ, cos ψ)` (for the
+/// The solvers' right-hand side: [`eval`]'s state derivatives and stiction
+/// modes, without the output-only signals (bitwise the same derivatives).
+#[inline(always)]
+pub fn eval_motion(c: &Consts, y: &State, omega: [f64; 2]) -> (State, [Mode; 3]) {
+    let (g, _) = vel_core_impl::<f64, false, false>(c, y[3], y[4], y[5], omega, None);
+    let k = kinematics(y[2], y[3], y[4], y[5]);
+    ([k[0], k[1], k[2], g.dvel[0], g.dvel[1], g.dvel[2]], g.regimes.map(|z| z.mode))
+}
+
+/// [`eval_motion`] plus the velocity Jacobian and `(sin ψ, cos ψ)` (for the
 /// kinematic rows of the full Jacobian).
 #[inline(always)]
-pub fn eval_jac(c: &Consts, y: &State, omega: [f64; 2]) -> (State, VelRhs, Jac3, (f64, f64)) {
-    let (vr, jac) = velocity_rhs_jac(c, y[3], y[4], y[5], omega);
+pub fn eval_motion_jac(c: &Consts, y: &State, omega: [f64; 2]) -> (State, [Mode; 3], Jac3, (f64, f64)) {
+    let (g, jac) = vel_core_impl::<f64, true, false>(c, y[3], y[4], y[5], omega, None);
     let (s, co) = y[2].sin_cos();
     let (u, v, r) = (y[3], y[4], y[5]);
     (
@@ -662,11 +687,11 @@ pub fn eval_jac(c: &Consts, y: &State, omega: [f64; 2]) -> (State, VelRhs, Jac3,
             u * co - v * s,
             u * s + v * co,
             r,
-            vr.dvel[0],
-            vr.dvel[1],
-            vr.dvel[2],
+            g.dvel[0],
+            g.dvel[1],
+            g.dvel[2],
         ],
-        vr,
+        g.regimes.map(|z| z.mode),
         jac,
         (s, co),
     )
@@ -752,6 +777,8 @@ mod tests {
                 (ax, ay)
             };
             let dr = m_z * c.inv_i;
+            let (current_l, power_l) = drivetrain::motor(&c.drive, f_tl, omega[0]);
+            let (current_r, power_r) = drivetrain::motor(&c.drive, f_tr, omega[1]);
             let modes = [mode_u, mode_v, mode_r];
             let out = VelRhs {
                 dvel: [du, dv, dr],
@@ -763,6 +790,10 @@ mod tests {
                     f_tl,
                     f_tr,
                     d_s,
+                    current_l,
+                    current_r,
+                    power_l,
+                    power_r,
                 },
                 modes,
             };
@@ -1115,7 +1146,13 @@ mod tests {
 
     #[test]
     fn analytic_jacobian_agrees_with_dual_numbers() {
-        for lateral in [LateralLaw::Coulomb, LateralLaw::ShearDisplacement] {
+        use crate::model::Contact;
+        let configs = [
+            (LateralLaw::Coulomb, Contact::Track),
+            (LateralLaw::ShearDisplacement, Contact::Track),
+            (LateralLaw::ShearDisplacement, Contact::Wheels),
+        ];
+        for (lateral, contact) in configs {
             for law in [TractionLaw::JanosiHanamoto, TractionLaw::AsPrinted] {
                 for coupling in [true, false] {
                     let c = Consts::new(
@@ -1124,6 +1161,7 @@ mod tests {
                             traction_law: law,
                             coupling,
                             lateral_law: lateral,
+                            contact,
                             ..law0()
                         },
                     );
@@ -1145,7 +1183,7 @@ mod tests {
                                 };
                                 assert!(
                                     (ja[i][j] - jb[i][j]).abs() <= tol,
-                                    "{lateral:?} {law:?} {coupling} {w:?} {om:?} J[{i}][{j}]: analytic {} dual {}",
+                                    "{lateral:?} {contact:?} {law:?} {coupling} {w:?} {om:?} J[{i}][{j}]: analytic {} dual {}",
                                     ja[i][j],
                                     jb[i][j]
                                 );
@@ -1153,6 +1191,70 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_solvers_rhs_is_the_models_without_the_output_only_signals() {
+        for lateral in [LateralLaw::Coulomb, LateralLaw::ShearDisplacement] {
+            let c = Consts::new(&Params::default(), &Options { lateral_law: lateral, ..law0() });
+            for (w, om) in points(1000) {
+                let y = [0.1, -0.2, 0.7, w[0], w[1], w[2]];
+                let (d, vr) = eval(&c, &y, om);
+                let (dm, modes) = eval_motion(&c, &y, om);
+                let (dj, modes_j, jac, _) = eval_motion_jac(&c, &y, om);
+                let (_, jac_ref) = velocity_rhs_jac(&c, w[0], w[1], w[2], om);
+                assert_eq!(d.map(f64::to_bits), dm.map(f64::to_bits));
+                assert_eq!(d.map(f64::to_bits), dj.map(f64::to_bits));
+                assert_eq!((vr.modes, vr.modes), (modes, modes_j));
+                assert_eq!(jac.map(|r| r.map(f64::to_bits)), jac_ref.map(|r| r.map(f64::to_bits)));
+                // The outputs' path has the currents.
+                let (i, p) = drivetrain::motor(&c.drive, vr.signals.f_tl, om[0]);
+                assert_eq!((vr.signals.current_l, vr.signals.power_l), (i, p));
+            }
+        }
+    }
+
+    #[test]
+    fn wheels_traction_uses_the_patch_length_and_the_physical_load() {
+        use crate::model::Contact;
+        let p = Params::default();
+        for law in [TractionLaw::JanosiHanamoto, TractionLaw::AsPrinted] {
+            let track = Consts::new(&p, &Options { traction_law: law, ..Options::default() });
+            // n = 1, a_w = 2l: the track's traction factor (eq (29) with a_w for 2l), and
+            // the side's capacity A c + (m g/2) tan phi (N_w = m g/(2n) per wheel).
+            let w = Consts::new(
+                &Params { n_wheels: 1, a_w: 2.0 * p.l, ..p },
+                &Options { traction_law: law, contact: Contact::Wheels, ..Options::default() },
+            );
+            assert_eq!(w.shear_coef, track.shear_coef, "{law:?}");
+            assert_eq!(w.f_max, p.a * p.c + 0.5 * p.m * p.g * p.phi.tan());
+            for (om, u) in [(4.0, 0.05), (4.0, 0.2), (-3.0, 0.01), (1.0, 0.0)] {
+                let a = velocity_rhs(&track, u, 0.0, 0.0, [om, om]).signals;
+                let b = velocity_rhs(&w, u, 0.0, 0.0, [om, om]).signals;
+                assert_eq!(a.slip_l, b.slip_l);
+                assert!((a.f_tl / track.f_max - b.f_tl / w.f_max).abs() < 1e-15, "{law:?} {om} {u}");
+            }
+            // Any n: the side's force does not depend on n (n wheels of F_max/n each).
+            let a_w = 0.05;
+            let f = |n: i32| {
+                let c = Consts::new(&Params { n_wheels: n, a_w, ..p }, &Options { traction_law: law, contact: Contact::Wheels, ..Options::default() });
+                assert_eq!(c.shear_coef, match law { TractionLaw::JanosiHanamoto => a_w / p.k, TractionLaw::AsPrinted => 2.0 * p.k / a_w });
+                velocity_rhs(&c, 0.1, 0.0, 0.0, [5.0, 5.0]).signals.f_tl
+            };
+            assert!((1..=8).all(|n| f(n) == f(2)));
+            // Eq (31): d_s = l F_y/(mu_y m g), the fraction of the lateral capacity times l.
+            let c = Consts::new(&p, &Options { traction_law: law, contact: Contact::Wheels, ..Options::default() });
+            let s = velocity_rhs(&c, 0.08, 0.003, 0.3, [4.0, 2.0]).signals;
+            let d_s = p.l * s.ay * p.m / (p.mu_y * p.m * p.g);
+            assert!(s.ay != 0.0 && (s.d_s - d_s).abs() < 1e-15 * p.l, "{} vs {d_s}", s.d_s);
+            // Hand value, Janosi-Hanamoto: i = (0.125 - 0.1)/0.125 = 0.2, x = i a_w / K = 5/3.
+            if law == TractionLaw::JanosiHanamoto {
+                let x: f64 = 0.2 * a_w / p.k;
+                let s = 1.0 - (1.0 - (-x).exp()) / x;
+                let fw = (p.a * p.c + 0.5 * p.m * p.g * p.phi.tan()) * s;
+                assert!((f(2) - fw).abs() < 1e-13 * fw, "{} vs {fw}", f(2));
             }
         }
     }
@@ -1170,5 +1272,21 @@ mod tests {
         assert_eq!(d1[5], -d2[5]);
         assert_eq!(a.signals.d_s, -b.signals.d_s);
         assert_eq!(a.signals.f_tl, b.signals.f_tr);
+        // Under the wheel contact too (n = 1, 2, 3), bitwise, the motors swapping sides.
+        for n in 1..=3 {
+            let c = Consts::new(&Params { n_wheels: n, ..Params::default() }, &Options { contact: crate::model::Contact::Wheels, ..Options::default() });
+            for (w, om) in points(500) {
+                let (d1, a) = eval(&c, &[0.1, 0.2, 0.3, w[0], w[1], w[2]], om);
+                let (d2, b) = eval(&c, &[0.1, -0.2, -0.3, w[0], -w[1], -w[2]], [om[1], om[0]]);
+                let bits = |x: f64| x.to_bits();
+                assert_eq!([d1[0], d1[3]].map(bits), [d2[0], d2[3]].map(bits));
+                for k in [1, 2, 4, 5] {
+                    assert!(d1[k] == -d2[k] && (d1[k] == 0.0 || bits(d1[k]) == bits(-d2[k])), "n {n} {w:?} {om:?} {k}");
+                }
+                let (sa, sb) = (a.signals, b.signals);
+                assert!(sa.d_s == -sb.d_s && sa.ay == -sb.ay);
+                assert_eq!([sa.f_tl, sa.current_l, sa.power_l].map(bits), [sb.f_tr, sb.current_r, sb.power_r].map(bits));
+            }
+        }
     }
 }
