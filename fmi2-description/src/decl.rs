@@ -2,6 +2,9 @@
 
 /// Declares an enumeration that an FMU exposes as an FMI Integer: the
 /// declared values are the Integer's min/max and the only values accepted.
+/// `ENUMERATION` (of [`FmiEnum`](crate::FmiEnum)) lists the items with their
+/// doc comments (FMI 3.0's `<EnumerationType>`); an item may carry doc
+/// comments only, no other attributes.
 ///
 /// ```
 /// fmi2_description::fmi_enum! {
@@ -23,7 +26,7 @@ macro_rules! fmi_enum {
     (
         $(#[$m:meta])*
         $vis:vis enum $E:ident {
-            $( $(#[$vm:meta])* $V:ident = $d:literal ),+ $(,)?
+            $( $(#[doc = $vd:literal])* $V:ident = $d:literal ),+ $(,)?
         }
     ) => {
         $(#[$m])*
@@ -32,7 +35,7 @@ macro_rules! fmi_enum {
         #[serde(crate = "fmi2_description::serde")]
         #[repr(i32)]
         $vis enum $E {
-            $( $(#[$vm])* $V = $d ),+
+            $( $(#[doc = $vd])* $V = $d ),+
         }
 
         impl $crate::FmiEnum for $E {
@@ -45,6 +48,14 @@ macro_rules! fmi_enum {
                 let mut m = i32::MIN;
                 $( if $d > m { m = $d; } )+
                 m
+            };
+            const ENUMERATION: &'static $crate::Enumeration = &$crate::Enumeration {
+                name: stringify!($E),
+                items: &[ $( $crate::EnumerationItem {
+                    name: stringify!($V),
+                    value: $d,
+                    description: concat!($($vd),*),
+                }, )+ ],
             };
             #[inline]
             fn from_i32(v: i32) -> Option<Self> {
@@ -176,6 +187,7 @@ macro_rules! declare_variables {
                     kind: $crate::declare_variables!(@kind $ty [$($start)?] [$($unit)?] [$($min)?] [$($max)?]),
                     derivative_of: $crate::declare_variables!(@opt $(vr::$der)?),
                     depends: $crate::declare_variables!(@deps $([$(vr::$dep),*])?),
+                    enumeration: $crate::declare_variables!(@enumeration $ty),
                 };
             )* )*
         }
@@ -351,6 +363,11 @@ macro_rules! declare_variables {
 
     (@deps) => { None };
     (@deps [$($d:expr),*]) => { Some(&[$($d),*]) };
+
+    (@enumeration f64) => { None };
+    (@enumeration i32) => { None };
+    (@enumeration bool) => { None };
+    (@enumeration $e:ident) => { Some(<$e as $crate::FmiEnum>::ENUMERATION) };
 
     (@base f64) => { $crate::BaseType::Real };
     (@base i32) => { $crate::BaseType::Integer };

@@ -124,6 +124,29 @@ pub struct Variable {
     /// `None`: not declared (an importer must assume "depends on all
     /// knowns"). `<ModelStructure>`'s `dependencies` are generated from it.
     pub depends: Option<&'static [u32]>,
+    /// For a variable whose type is an enumeration declared with
+    /// [`fmi_enum!`]: that enumeration (its name and items; FMI 3.0 writes it
+    /// as an `<EnumerationType>`, FMI 2.0 as a plain Integer). `None` for
+    /// every other type.
+    pub enumeration: Option<&'static Enumeration>,
+}
+
+/// An enumeration declared with [`fmi_enum!`]: its Rust name and its items
+/// (name, value, description from the item's doc comment).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Enumeration {
+    pub name: &'static str,
+    pub items: &'static [EnumerationItem],
+}
+
+/// One item of an [`Enumeration`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EnumerationItem {
+    pub name: &'static str,
+    pub value: i32,
+    /// The item's doc comment as the macro received it (its lines
+    /// concatenated, each with its leading space: trim it), possibly empty.
+    pub description: &'static str,
 }
 
 impl Variable {
@@ -340,6 +363,8 @@ pub trait FmiEnum: FmiType {
     /// Smallest and largest declared value (the Integer's min/max).
     const MIN: i32;
     const MAX: i32;
+    /// The name and items (for FMI 3.0's `<EnumerationType>`).
+    const ENUMERATION: &'static Enumeration;
     fn from_i32(v: i32) -> Option<Self>;
 }
 

@@ -144,3 +144,15 @@ fn group_checks_and_bitwise_keys() {
     z.u = 0.0;
     assert!(!i.bits_eq(&z), "-0.0 and 0.0 are different keys");
 }
+
+#[test]
+fn enumerations_carry_their_items() {
+    let e = Mode::ENUMERATION;
+    assert_eq!(e.name, "Mode");
+    let items: Vec<(&str, i32, &str)> = e.items.iter().map(|i| (i.name, i.value, i.description.trim())).collect();
+    assert_eq!(items, [("A", 0, "First."), ("B", 1, "Second."), ("C", 3, "Third, after a gap.")]);
+    assert_eq!(var::MODE.enumeration, Some(Mode::ENUMERATION));
+    for v in [var::U, var::Y, var::K, var::N, var::ON] {
+        assert_eq!(v.enumeration, None, "{}", v.name);
+    }
+}

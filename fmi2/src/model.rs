@@ -148,6 +148,23 @@ pub trait Model: Clone + Send + Serialize + DeserializeOwned + 'static {
         Err(ModelError::Error("this FMU does not provide directional derivatives".into()))
     }
 
+    /// fmi3GetAdjointDerivative: `out[j] = Σ_i seed[i] ∂unknowns[i]/∂knowns[j]`
+    /// (the row vector `seedᵀ J`), for the same unknowns and knowns as
+    /// [`Model::directional_derivative`] (checked by the layer likewise;
+    /// `seed` has one entry per unknown, `out` one per known).
+    ///
+    /// Provided: exact, from the model's own directional derivatives, one
+    /// column of `J` per known (a model with reverse-mode derivatives may
+    /// override it).
+    fn adjoint_derivative(&mut self, unknowns: &[u32], knowns: &[u32], seed: &[f64], out: &mut [f64]) -> ModelResult<()> {
+        let mut column = vec![0.0; unknowns.len()];
+        for (o, &known) in out.iter_mut().zip(knowns) {
+            self.directional_derivative(unknowns, &[known], &[1.0], &mut column)?;
+            *o = seed.iter().zip(&column).map(|(s, c)| s * c).sum();
+        }
+        Ok(())
+    }
+
     /// Check a model just deserialized from an FMU state: every value
     /// against its declaration, whatever only the model knows. The message
     /// names what is wrong.

@@ -54,6 +54,13 @@ pub struct StartValues {
 /// `Err` (the message names the line) when there is one that is not right for
 /// this binary.
 pub fn load<M: Model>(resource_dir: &Path) -> Result<Option<StartValues>, String> {
+    load_for::<M>(resource_dir, M::GUID)
+}
+
+/// [`load`] for a binary whose own identity is `own_id` instead of
+/// `M::GUID` (the FMI 3.0 layer: its instantiation token): the file's
+/// `base_guid` must be `own_id`, its `guid` another.
+pub fn load_for<M: Model>(resource_dir: &Path, own_id: &str) -> Result<Option<StartValues>, String> {
     let path = resource_dir.join(FILE_NAME);
     let meta = match std::fs::metadata(&path) {
         Ok(m) => m,
@@ -68,7 +75,7 @@ pub fn load<M: Model>(resource_dir: &Path) -> Result<Option<StartValues>, String
     }
     let bytes = std::fs::read(&path).map_err(|e| format!("cannot read it: {e}"))?;
     let text = std::str::from_utf8(&bytes).map_err(|e| format!("is not UTF-8 text ({e})"))?;
-    parse::<M>(text).map(Some)
+    parse_for::<M>(text, own_id).map(Some)
 }
 
 /// A raw value as written.
@@ -122,6 +129,12 @@ fn is_key(k: &str) -> bool {
 
 /// Parse and check a start-value file for model `M` (see the module doc).
 pub fn parse<M: Model>(text: &str) -> Result<StartValues, String> {
+    parse_for::<M>(text, M::GUID)
+}
+
+/// [`parse`] against `own_id`, the identity of the binary reading the file
+/// (see [`load_for`]).
+pub fn parse_for<M: Model>(text: &str, own_id: &str) -> Result<StartValues, String> {
     let (mut format, mut guid, mut base_guid) = (None, None, None);
     let mut in_table = false;
     let mut seen_table = false;
@@ -201,14 +214,13 @@ pub fn parse<M: Model>(text: &str) -> Result<StartValues, String> {
     }
     let guid = guid.ok_or("no guid (the GUID of the calibrated modelDescription.xml)")?;
     let base = base_guid.ok_or("no base_guid (the GUID of the binary the values are for)")?;
-    if base != M::GUID {
+    if base != own_id {
         return Err(format!(
-            "written for the binary with GUID {base}, but this binary's GUID is {}: the start values may not fit \
-             its variable table (export the calibrated FMU again from this FMU)",
-            M::GUID
+            "written for the binary with GUID {base}, but this binary's GUID is {own_id}: the start values may not fit \
+             its variable table (export the calibrated FMU again from this FMU)"
         ));
     }
-    if guid == M::GUID {
+    if guid == own_id {
         return Err("its guid is the binary's own GUID: a calibrated modelDescription.xml has a GUID of its own".into());
     }
     Ok(StartValues { guid, values })
