@@ -22,4 +22,5 @@ pub use fmi2;
 /// the XML's content by build.rs).
 pub const GUID: &str = include!(concat!(env!("OUT_DIR"), "/guid.rs"));
 
+#[cfg(feature = "fmi2-exports")]
 fmi2::export_fmi2!(crate::model::TrackedVehicle, model_exchange);
