@@ -257,6 +257,34 @@ pub fn index_html() -> String {
     h
 }
 
+/// The TrackedVehicle's page in the FMI 3.0 FMU: the same page, with the
+/// FMI 3.0 interfaces, identity and function names, and what the FMI 3.0
+/// layer adds to the variable table.
+pub fn index_html_fmi3() -> String {
+    let token = fmi3::xml::ModelDescription::new(&model_description::tracked_vehicle::INFO).instantiation_token();
+    let mut h = index_html()
+        .replace("(FMI 2.0 Co-Simulation)", "(FMI 3.0 Co-Simulation and Model Exchange)")
+        .replace(&format!("GUID <code>{}</code>", escape(&guid())), &format!("Instantiation token <code>{}</code>", escape(&token)));
+    for (a, b) in fmi3::xml::FMI3_WORDING {
+        h = h.replace(a, b);
+    }
+    let para = format!(
+        "<h2>FMI 3.0</h2>\n<p>The same model code as the FMI 2.0 FMU, exported by the generic FMI 3.0 layer. \
+         Enumerations (<code>traction_law</code>, <code>solver</code>, <code>lateral_law</code>, \
+         <code>mode_selection</code>) are FMI 3.0 Enumerations, read and written with fmi3GetInt64/fmi3SetInt64. \
+         The layer adds <code>time</code> (the independent variable, value reference {time}) and the event \
+         indicators <code>eventIndicator[1]</code>&hellip; (value references from {ei}, read-only). Partial \
+         derivatives are exact, directional and adjoint.</p>\n",
+        time = fmi3::vr::TIME,
+        ei = fmi3::vr::FIRST_EVENT_INDICATOR
+    );
+    match h.find("<h2>") {
+        Some(i) => h.insert_str(i, &para),
+        None => h.push_str(&para),
+    }
+    h
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

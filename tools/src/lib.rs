@@ -4,6 +4,8 @@
 //! into a `.fmu`. The binary `package-fmu` is a thin command line over this.
 
 pub mod doc;
+pub mod fmi3;
+pub mod references;
 
 use fmi2_description::xml::ModelDescription;
 use fmi2_description::ModelInfo;
@@ -350,7 +352,25 @@ pub fn package(out: &Path, binaries: &[BinarySpec]) -> Result<Vec<(String, usize
 
 /// Checks and writes a model's .fmu; returns its entries (name, size).
 pub fn package_model(model: &FmuModel, out: &Path, binaries: &[BinarySpec]) -> Result<Vec<(String, usize)>, Error> {
-    let entries = fmu_entries_of(model, binaries)?;
+    package_model_with(model, out, binaries, &[])
+}
+
+/// [`package_model`] with more entries after the documentation (the
+/// reference results, [`references::entries`]); when they include
+/// `documentation/fmi-ls-ref.html`, index.html links to it.
+pub fn package_model_with(
+    model: &FmuModel,
+    out: &Path,
+    binaries: &[BinarySpec],
+    extra: &[Entry],
+) -> Result<Vec<(String, usize)>, Error> {
+    let mut entries = fmu_entries_of(model, binaries)?;
+    if extra.iter().any(|e| e.name == references::DOCUMENTATION) {
+        if let Some(index) = entries.iter_mut().find(|e| e.name == "documentation/index.html") {
+            index.bytes = references::link_from_index(&String::from_utf8_lossy(&index.bytes)).into_bytes();
+        }
+    }
+    entries.extend(extra.iter().cloned());
     write_zip_atomic(out, &entries)?;
     Ok(entries
         .into_iter()
