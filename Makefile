@@ -33,9 +33,9 @@ fmu: $(FMU) $(FEEDTHROUGH)
 $(FMU): $(FMU_PLATFORMS) $(RUST_SOURCES)
 	@if grep -q win64 $(FMU_PLATFORMS); then \
 	  tools/win64/build-dll.sh && \
-	  $(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --out $(FMU) --binary win64=$(WIN64_DLL); \
+	  $(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --references --out $(FMU) --binary win64=$(WIN64_DLL); \
 	else \
-	  $(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --out $(FMU) && \
+	  $(CARGO) run --locked -q -p fmu-tools --bin package-fmu -- --references --out $(FMU) && \
 	  echo "fmu: linux64 only ($(if $(filter no,$(WIN64)),WIN64=no,no Windows toolchain: \`make fmu-win64\` installs it and adds win64))"; \
 	fi
 $(FMU_PLATFORMS): FORCE

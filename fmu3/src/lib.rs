@@ -4,6 +4,7 @@
 //! and the one `export_fmi3!` call below, which exports the 75 `fmi3*` C
 //! functions of this library ([`fmi3_exports`]).
 
+pub use fmi3;
 pub use tracked_vehicle::model::TrackedVehicle;
 
 /// The instantiation token of the FMI 3.0 modelDescription.xml this binary
