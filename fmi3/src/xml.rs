@@ -6,7 +6,8 @@
 //! What differs from the FMI 2.0 XML (`fmi2_description::xml`), all from the
 //! same table:
 //!
-//! - typed variables: `<Float64>` (Real), `<Int32>` (Integer),
+//! - typed variables: `<Float64>` (Real; its unit through a `<Float64Type>`
+//!   of that unit, `declaredType`), `<Int32>` (Integer),
 //!   `<Enumeration declaredType=..>` (an enum-typed Integer, its items in
 //!   `<TypeDefinitions><EnumerationType>`), `<Boolean>`, `<String>`;
 //! - the layer's variables ([`crate::vr`]): `time` (causality independent)
@@ -159,8 +160,21 @@ struct BaseUnit {
 
 #[derive(Serialize)]
 struct TypeDefinitions<'a> {
+    #[serde(rename = "Float64Type")]
+    floats: Vec<Float64Type<'a>>,
     #[serde(rename = "EnumerationType")]
     enumerations: Vec<EnumerationType<'a>>,
+}
+
+/// One per unit the Float64 variables use: the variables declare their unit
+/// through `declaredType` (as the Reference-FMUs do; some importers read
+/// `unit` only from a type definition).
+#[derive(Serialize)]
+struct Float64Type<'a> {
+    #[serde(rename = "@name")]
+    name: &'a str,
+    #[serde(rename = "@unit")]
+    unit: &'a str,
 }
 
 #[derive(Serialize)]
@@ -241,8 +255,9 @@ enum VariableEl<'a> {
     Float64 {
         #[serde(flatten)]
         common: Common<'a>,
-        #[serde(rename = "@unit", skip_serializing_if = "Option::is_none")]
-        unit: Option<&'a str>,
+        /// The Float64Type of the variable's unit.
+        #[serde(rename = "@declaredType", skip_serializing_if = "Option::is_none")]
+        declared_type: Option<&'a str>,
         #[serde(rename = "@min", skip_serializing_if = "Option::is_none")]
         min: Option<Real>,
         #[serde(rename = "@max", skip_serializing_if = "Option::is_none")]
@@ -389,6 +404,17 @@ impl ModelDescription {
         out
     }
 
+    /// The units of the Float64 variables, each once, in the order of the
+    /// unit definitions (the names of their Float64Types).
+    pub fn float_units(&self) -> Vec<&'static str> {
+        self.md
+            .units
+            .iter()
+            .map(|u| u.name)
+            .filter(|u| self.md.variables.iter().any(|v| matches!(v.kind, Kind::Real { unit: Some(w), .. } if w == *u)))
+            .collect()
+    }
+
     /// Dependencies of an Output or a ContinuousStateDerivative (sorted
     /// value references): a state depends on itself; else the inputs,
     /// continuous states and parameters of its `depends` (`None`: not declared).
@@ -432,7 +458,7 @@ impl ModelDescription {
         match (v.kind, v.enumeration) {
             (Kind::Real { start, min, max, unit }, _) => VariableEl::Float64 {
                 common,
-                unit,
+                declared_type: unit,
                 min: min.map(Real),
                 max: max.map(Real),
                 start: start.map(Real),
@@ -467,7 +493,7 @@ impl ModelDescription {
                 variability: "continuous",
                 initial: None,
             },
-            unit: None,
+            declared_type: None,
             min: None,
             max: None,
             start: None,
@@ -483,7 +509,7 @@ impl ModelDescription {
                 variability: "continuous",
                 initial: Some("calculated"),
             },
-            unit: None,
+            declared_type: None,
             min: None,
             max: None,
             start: None,
@@ -516,6 +542,7 @@ impl ModelDescription {
             }));
         }
         let enums = self.enumerations();
+        let units = self.float_units();
         FmiModelDescription {
             fmi_version: "3.0",
             model_name: md.model_name,
@@ -538,7 +565,8 @@ impl ModelDescription {
                     })
                     .collect(),
             }),
-            type_definitions: (!enums.is_empty()).then(|| TypeDefinitions {
+            type_definitions: (!enums.is_empty() || !units.is_empty()).then(|| TypeDefinitions {
+                floats: units.iter().map(|&u| Float64Type { name: u, unit: u }).collect(),
                 enumerations: enums
                     .iter()
                     .map(|e| EnumerationType {

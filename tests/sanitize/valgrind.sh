@@ -4,7 +4,7 @@
 # blobs, the policy cases: stale instance pointers, discards, edited state
 # blobs; Model Exchange: the fuzzer's ME state machine and the ME sequences
 # of model_exchange.rs, an Euler run with events, FMU states of ME
-# instances) in small test binaries, run here under valgrind. Zero errors and no
+# instances; and the FMI 3.0 binary's conformance tests and fuzzer) in small test binaries, run here under valgrind. Zero errors and no
 # definite/indirect leaks, or exit 1.
 #
 # Usage: tests/sanitize/valgrind.sh            (CI size)
@@ -18,6 +18,9 @@ export TV_CYCLES=${TV_CYCLES:-200}
 bins=$($CARGO test --locked -p tracked_vehicle --test conformance_fuzz --test conformance_ffi --test conformance_policy --test model_exchange --no-run \
         --message-format=json 2>/dev/null |
        sed -n 's/.*"executable":"\([^"]*\)".*/\1/p')
+# The FMI 3.0 binary's C API too (crate tracked_vehicle_fmi3: conformance and its state-machine fuzzer).
+bins="$bins $($CARGO test --locked -p tracked_vehicle_fmi3 --test conformance --test fuzz --no-run \
+        --message-format=json 2>/dev/null | sed -n 's/.*"executable":"\([^"]*\)".*/\1/p')"
 [ -n "$bins" ] || { echo "could not build the conformance test binaries" >&2; exit 1; }
 mkdir -p target/sanitize
 status=0
