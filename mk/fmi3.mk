@@ -42,3 +42,12 @@ test-python: $(FMI3_FMU)
 test-fmi3: $(FMI3_FMU) venv
 	$(CARGO) test --locked -p fmi3 -p tracked_vehicle_fmi3
 	TV_FMU=$(abspath $(FMU)) $(PY) -m pytest -q -rs tests/test_fmi3_*.py
+
+# The x86_64-windows binary of the FMI 3.0 FMU under Wine against x86_64-linux
+# (tests/wine/run_wine_fmi3.py: the paper's manoeuvres and a stop-and-go with both
+# solvers, Model Exchange with events, FMU states, adjoint, misuse; about 15 s after
+# `make dist`). Not in `make test` (the second -Zbuild-std DLL build costs 2-8 min here);
+# `test-win64: test-fmi3-win64` in a fragment would add it.
+.PHONY: test-fmi3-win64
+test-fmi3-win64: fmi3-dist
+	$(PYTHON3) tests/wine/run_wine_fmi3.py --fmu $(FMI3_FMU) --work target/win64/wine-test-fmi3
