@@ -265,7 +265,10 @@ fn check_structure(md: &ModelDescription, errors: &mut Vec<String>) {
 // order of the fmiModelDescription schema.
 
 /// An xs:double written in Rust's shortest round-trip form ([`fmt_real`]).
-struct Real(f64);
+/// (This and the elements below that FMI 3.0 has unchanged, the unit
+/// definitions, log categories and default experiment, are public for the
+/// FMI 3.0 XML of crate `fmi3`.)
+pub struct Real(pub f64);
 
 impl Serialize for Real {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
@@ -362,13 +365,13 @@ struct ModelExchangeEl<'a> {
 }
 
 #[derive(Serialize)]
-struct UnitDefinitions<'a> {
+pub struct UnitDefinitions<'a> {
     #[serde(rename = "Unit")]
     units: Vec<UnitEl<'a>>,
 }
 
 #[derive(Serialize)]
-struct UnitEl<'a> {
+pub struct UnitEl<'a> {
     #[serde(rename = "@name")]
     name: &'a str,
     #[serde(rename = "BaseUnit")]
@@ -377,7 +380,7 @@ struct UnitEl<'a> {
 
 /// SI exponents; zero exponents are left out.
 #[derive(Serialize)]
-struct BaseUnit {
+pub struct BaseUnit {
     #[serde(rename = "@kg", skip_serializing_if = "Option::is_none")]
     kg: Option<i32>,
     #[serde(rename = "@m", skip_serializing_if = "Option::is_none")]
@@ -389,13 +392,13 @@ struct BaseUnit {
 }
 
 #[derive(Serialize)]
-struct LogCategories<'a> {
+pub struct LogCategories<'a> {
     #[serde(rename = "Category")]
     categories: Vec<Category<'a>>,
 }
 
 #[derive(Serialize)]
-struct Category<'a> {
+pub struct Category<'a> {
     #[serde(rename = "@name")]
     name: &'a str,
     #[serde(rename = "@description")]
@@ -403,7 +406,7 @@ struct Category<'a> {
 }
 
 #[derive(Serialize)]
-struct DefaultExperimentEl {
+pub struct DefaultExperimentEl {
     #[serde(rename = "@startTime")]
     start_time: Real,
     #[serde(rename = "@stopTime")]
@@ -497,7 +500,7 @@ struct Unknown {
     dependencies: Option<String>,
 }
 
-fn causality_str(c: Causality) -> &'static str {
+pub fn causality_str(c: Causality) -> &'static str {
     match c {
         Causality::Parameter => "parameter",
         Causality::CalculatedParameter => "calculatedParameter",
@@ -507,7 +510,7 @@ fn causality_str(c: Causality) -> &'static str {
     }
 }
 
-fn variability_str(v: Variability) -> &'static str {
+pub fn variability_str(v: Variability) -> &'static str {
     match v {
         Variability::Constant => "constant",
         Variability::Fixed => "fixed",
@@ -517,7 +520,7 @@ fn variability_str(v: Variability) -> &'static str {
     }
 }
 
-fn initial_str(i: Initial) -> &'static str {
+pub fn initial_str(i: Initial) -> &'static str {
     match i {
         Initial::Exact => "exact",
         Initial::Approx => "approx",
@@ -531,6 +534,36 @@ fn is_empty(s: &&str) -> bool {
 
 fn nonzero(x: i32) -> Option<i32> {
     (x != 0).then_some(x)
+}
+
+/// `<UnitDefinitions>` of the units (None for none).
+pub fn unit_definitions(units: &[Unit]) -> Option<UnitDefinitions<'_>> {
+    (!units.is_empty()).then(|| UnitDefinitions {
+        units: units
+            .iter()
+            .map(|u| UnitEl {
+                name: u.name,
+                base_unit: BaseUnit { kg: nonzero(u.kg), m: nonzero(u.m), s: nonzero(u.s), rad: nonzero(u.rad) },
+            })
+            .collect(),
+    })
+}
+
+/// `<LogCategories>` (None for none).
+pub fn log_categories<'a>(categories: &'a [(&'static str, &'static str)]) -> Option<LogCategories<'a>> {
+    (!categories.is_empty()).then(|| LogCategories {
+        categories: categories.iter().map(|(name, description)| Category { name, description }).collect(),
+    })
+}
+
+/// `<DefaultExperiment>`.
+pub fn default_experiment(de: &DefaultExperiment) -> DefaultExperimentEl {
+    DefaultExperimentEl {
+        start_time: Real(de.start_time),
+        stop_time: Real(de.stop_time),
+        tolerance: de.tolerance.map(Real),
+        step_size: Real(de.step_size),
+    }
 }
 
 fn unknowns(list: Vec<(usize, Option<Vec<usize>>)>) -> Option<Unknowns> {
@@ -709,34 +742,9 @@ impl ModelDescription {
                 can_serialize_fmu_state: true,
                 provides_directional_derivative: self.provides_directional_derivative,
             },
-            unit_definitions: (!self.units.is_empty()).then(|| UnitDefinitions {
-                units: self
-                    .units
-                    .iter()
-                    .map(|u| UnitEl {
-                        name: u.name,
-                        base_unit: BaseUnit {
-                            kg: nonzero(u.kg),
-                            m: nonzero(u.m),
-                            s: nonzero(u.s),
-                            rad: nonzero(u.rad),
-                        },
-                    })
-                    .collect(),
-            }),
-            log_categories: (!self.log_categories.is_empty()).then(|| LogCategories {
-                categories: self
-                    .log_categories
-                    .iter()
-                    .map(|(name, description)| Category { name, description })
-                    .collect(),
-            }),
-            default_experiment: DefaultExperimentEl {
-                start_time: Real(de.start_time),
-                stop_time: Real(de.stop_time),
-                tolerance: de.tolerance.map(Real),
-                step_size: Real(de.step_size),
-            },
+            unit_definitions: unit_definitions(&self.units),
+            log_categories: log_categories(&self.log_categories),
+            default_experiment: default_experiment(de),
             model_variables: ModelVariables {
                 variables: self
                     .variables

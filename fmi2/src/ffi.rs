@@ -28,15 +28,7 @@ use fmi2Status::{fmi2Error, fmi2OK};
 
 /// The instance behind `c`, if `c` is a live instance of `M`.
 unsafe fn instance<'a, M: Model>(c: fmi2Component) -> Option<&'a mut Instance<M>> {
-    if c.is_null() {
-        return None;
-    }
-    let p = c as *mut Instance<M>;
-    if !registry::is_live(p as *const Instance<M>) {
-        return None;
-    }
-    let i = &mut *p;
-    i.is_valid().then_some(i)
+    registry::live_mut::<Instance<M>>(c).filter(|i| i.is_valid())
 }
 
 /// Outer guard of every exported function returning fmi2Status.
@@ -59,8 +51,12 @@ fn reject<M: Model>(i: &mut Instance<M>, func: &str, allowed: Mask, msg: &str) -
     i.api(func, allowed, |_| Err(Fail(msg.to_string())))
 }
 
-/// `n` elements at `p`; `None` if `p` is NULL and `n > 0`.
-unsafe fn slice<'a, X>(p: *const X, n: usize) -> Option<&'a [X]> {
+/// `n` elements at `p`; `None` if `p` is NULL and `n > 0` (also the FMI 3.0
+/// layer's).
+///
+/// # Safety
+/// `p` NULL or valid for `n` reads.
+pub unsafe fn slice<'a, X>(p: *const X, n: usize) -> Option<&'a [X]> {
     if n == 0 {
         Some(&[])
     } else if p.is_null() {
@@ -70,7 +66,11 @@ unsafe fn slice<'a, X>(p: *const X, n: usize) -> Option<&'a [X]> {
     }
 }
 
-unsafe fn slice_mut<'a, X>(p: *mut X, n: usize) -> Option<&'a mut [X]> {
+/// [`slice`] for writing.
+///
+/// # Safety
+/// `p` NULL or valid for `n` writes.
+pub unsafe fn slice_mut<'a, X>(p: *mut X, n: usize) -> Option<&'a mut [X]> {
     if n == 0 {
         Some(&mut [])
     } else if p.is_null() {

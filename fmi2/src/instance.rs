@@ -17,6 +17,7 @@ use fmi2_description::{check_set, BaseType, Causality, Value, Variability, Varia
 
 use crate::model::{CoSimulation, EventUpdate, Model, ModelError, ModelExchange, ModelResult};
 use crate::serial::{self, Setup};
+use crate::snapshots::{Snapshots, Tagged};
 use crate::state::{mask, Interface, Mask, State};
 use crate::types::*;
 
@@ -121,10 +122,10 @@ pub struct Instance<M: Model> {
     cats: [Option<u32>; 4],
     /// Strings handed out by the last fmi2GetString (valid until the next one).
     strings: Vec<CString>,
-    /// Addresses of the live FMU states this instance allocated: a pointer
-    /// is only dereferenced when it is in this list, and fmi2FreeInstance
-    /// frees whatever the importer did not free itself.
-    fmu_states: Vec<usize>,
+    /// The live FMU states this instance allocated: a pointer is only
+    /// dereferenced when it is one of them, and fmi2FreeInstance frees
+    /// whatever the importer did not free itself ([`crate::snapshots`]).
+    fmu_states: Snapshots<Snapshot<M>>,
     /// Reused buffer of fmi2SerializedFMUstateSize / fmi2SerializeFMUstate.
     blob: Vec<u8>,
 }
@@ -195,7 +196,7 @@ impl<M: Model> Instance<M> {
             logging,
             cats,
             strings: Vec::new(),
-            fmu_states: Vec::new(),
+            fmu_states: Snapshots::new("FMUstate"),
             blob: Vec::new(),
         }
     }
@@ -646,18 +647,14 @@ impl<M: Model> Instance<M> {
     /// `slot` must be NULL or valid for reads and writes.
     pub unsafe fn get_fmu_state(&mut self, slot: *mut fmi2FMUstate) -> fmi2Status {
         self.api("fmi2GetFMUstate", mask::FREE_RESET_FMUSTATE, |i| {
-            if slot.is_null() {
-                return fail("FMUstate is NULL");
-            }
-            if (*slot).is_null() {
-                let snap = i.snapshot();
-                store_new(&mut i.fmu_states, slot, snap);
-            } else {
-                let snap = snapshot_mut::<M>(&i.fmu_states, *slot)?;
-                snap.model.clone_from(&i.model);
-                snap.state = i.state;
-                snap.setup = i.setup;
-            }
+            let (model, state, setup) = (&i.model, i.state, i.setup);
+            let make = || Snapshot { magic: SNAPSHOT_MAGIC, model: model.clone(), state, setup };
+            let update = |snap: &mut Snapshot<M>| {
+                snap.model.clone_from(model);
+                snap.state = state;
+                snap.setup = setup;
+            };
+            i.fmu_states.save(slot, make, update).map_err(Fail)?;
             Ok(fmi2Status::fmi2OK)
         })
     }
@@ -666,7 +663,7 @@ impl<M: Model> Instance<M> {
     /// `state` is only dereferenced if it is a live state of this instance.
     pub unsafe fn set_fmu_state(&mut self, state: fmi2FMUstate) -> fmi2Status {
         self.api("fmi2SetFMUstate", mask::FREE_RESET_FMUSTATE, |i| {
-            let snap = snapshot_ref::<M>(&i.fmu_states, state)?;
+            let snap = i.fmu_states.get(state).map_err(Fail)?;
             i.model.clone_from(&snap.model);
             i.state = snap.state;
             i.setup = snap.setup;
@@ -678,22 +675,14 @@ impl<M: Model> Instance<M> {
     /// `slot` must be NULL or valid for reads and writes.
     pub unsafe fn free_fmu_state(&mut self, slot: *mut fmi2FMUstate) -> fmi2Status {
         self.api("fmi2FreeFMUstate", mask::FREE_RESET_FMUSTATE, |i| {
-            if slot.is_null() {
-                return fail("FMUstate is NULL");
-            }
-            if (*slot).is_null() {
-                return Ok(fmi2Status::fmi2OK);
-            }
-            snapshot_ref::<M>(&i.fmu_states, *slot)?;
-            free_snapshot::<M>(&mut i.fmu_states, *slot);
-            *slot = std::ptr::null_mut();
+            i.fmu_states.release(slot).map_err(Fail)?;
             Ok(fmi2Status::fmi2OK)
         })
     }
 
     /// Serialize the state behind `state` into the reused buffer.
     unsafe fn encode(&mut self, state: fmi2FMUstate) -> Res<()> {
-        let snap = snapshot_ref::<M>(&self.fmu_states, state)?;
+        let snap = self.fmu_states.get(state).map_err(Fail)?;
         serial::encode_instance(M::GUID, snap.state, self.interface, &snap.setup, &snap.model, &mut self.blob);
         Ok(())
     }
@@ -750,9 +739,9 @@ impl<M: Model> Instance<M> {
                 .check_restored()
                 .map_err(|e| Fail(format!("serialized FMU state is not valid: {}", e.message())))?;
             if (*slot).is_null() {
-                store_new(&mut i.fmu_states, slot, Snapshot { magic: SNAPSHOT_MAGIC, model, state, setup });
+                i.fmu_states.store(slot, Snapshot { magic: SNAPSHOT_MAGIC, model, state, setup });
             } else {
-                let snap = snapshot_mut::<M>(&i.fmu_states, *slot)?;
+                let snap = i.fmu_states.get(*slot).map_err(Fail)?;
                 snap.model = model;
                 snap.state = state;
                 snap.setup = setup;
@@ -1040,49 +1029,13 @@ impl<M: ModelExchange> Instance<M> {
     }
 }
 
-/// The FMU state behind `state`, if it is one of `live` (this instance's).
-unsafe fn snapshot_ref<'a, M>(live: &[usize], state: fmi2FMUstate) -> Res<&'a Snapshot<M>> {
-    snapshot_mut(live, state).map(|s| &*s)
-}
-
-unsafe fn snapshot_mut<'a, M>(live: &[usize], state: fmi2FMUstate) -> Res<&'a mut Snapshot<M>> {
-    if state.is_null() {
-        return fail("FMUstate is NULL");
+impl<M> Tagged for Snapshot<M> {
+    fn is_tagged(&self) -> bool {
+        self.magic == SNAPSHOT_MAGIC
     }
-    if !live.contains(&(state as usize)) {
-        return fail("FMUstate is not a live FMU state of this instance (freed, or from another instance or FMU)");
-    }
-    let snap = &mut *(state as *mut Snapshot<M>);
-    if snap.magic != SNAPSHOT_MAGIC {
-        return fail("FMUstate is not a live FMU state of this FMU (freed or foreign pointer)");
-    }
-    Ok(snap)
-}
-
-unsafe fn store_new<M>(live: &mut Vec<usize>, slot: *mut fmi2FMUstate, snap: Snapshot<M>) {
-    let p = Box::into_raw(Box::new(snap));
-    live.push(p as usize);
-    *slot = p as fmi2FMUstate;
-}
-
-/// Free a live FMU state and drop it from `live`.
-///
-/// # Safety
-/// `state` must be in `live`.
-unsafe fn free_snapshot<M>(live: &mut Vec<usize>, state: fmi2FMUstate) {
-    live.retain(|&p| p != state as usize);
-    let mut b = Box::from_raw(state as *mut Snapshot<M>);
-    std::ptr::write_volatile(&mut b.magic, 0);
-    drop(b);
-}
-
-impl<M: Model> Drop for Instance<M> {
-    /// fmi2FreeInstance frees the FMU states the importer did not free.
-    fn drop(&mut self) {
-        for p in std::mem::take(&mut self.fmu_states) {
-            // SAFETY: every entry was allocated by store_new and is live.
-            unsafe { drop(Box::from_raw(p as *mut Snapshot<M>)) };
-        }
+    fn untag(&mut self) {
+        // Volatile: the store must survive even though the memory is freed next.
+        unsafe { std::ptr::write_volatile(&mut self.magic, 0) };
     }
 }
 

@@ -158,6 +158,7 @@ pub mod instance;
 pub mod model;
 pub mod registry;
 pub mod serial;
+pub mod snapshots;
 pub mod start_values;
 pub mod state;
 pub mod types;

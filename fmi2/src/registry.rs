@@ -57,6 +57,21 @@ pub fn is_live<T: 'static>(p: *const T) -> bool {
     }
 }
 
+/// The live instance of type `T` at `p`, if `p` is one (NULL, freed or
+/// foreign pointers give `None` without a read of their memory).
+///
+/// # Safety
+/// Only one reference to the instance may be alive (FMI: one thread at a
+/// time per instance).
+#[inline]
+pub unsafe fn live_mut<'a, T: 'static>(p: *mut std::ffi::c_void) -> Option<&'a mut T> {
+    let p = p as *mut T;
+    if p.is_null() || !is_live(p as *const T) {
+        return None;
+    }
+    Some(&mut *p)
+}
+
 /// Number of live instances of all types (tests).
 pub fn live_count() -> usize {
     LIVE.read().unwrap_or_else(|e| e.into_inner()).len()

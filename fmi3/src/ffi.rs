@@ -12,6 +12,7 @@
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+use fmi2::ffi::{slice, slice_mut};
 use fmi2::start_values as sv_file;
 use fmi2::{registry, CoSimulation, Model, ModelExchange};
 
@@ -25,15 +26,7 @@ use fmi3Status::{fmi3Error, fmi3OK};
 
 /// The instance behind `c`, if `c` is a live instance of `M`.
 unsafe fn instance<'a, M: Model>(c: fmi3Instance) -> Option<&'a mut Instance<M>> {
-    if c.is_null() {
-        return None;
-    }
-    let p = c as *mut Instance<M>;
-    if !registry::is_live(p as *const Instance<M>) {
-        return None;
-    }
-    let i = &mut *p;
-    i.is_valid().then_some(i)
+    registry::live_mut::<Instance<M>>(c).filter(|i| i.is_valid())
 }
 
 fn guard(f: impl FnOnce() -> fmi3Status) -> fmi3Status {
@@ -53,26 +46,6 @@ unsafe fn with<M: Model>(c: fmi3Instance, f: impl FnOnce(&mut Instance<M>) -> fm
 /// call sequence is still reported as such).
 fn reject<M: Model>(i: &mut Instance<M>, func: &str, allowed: Mask, msg: &str) -> fmi3Status {
     i.api(func, allowed, |_| Err(Fail(msg.to_string())))
-}
-
-unsafe fn slice<'a, X>(p: *const X, n: usize) -> Option<&'a [X]> {
-    if n == 0 {
-        Some(&[])
-    } else if p.is_null() {
-        None
-    } else {
-        Some(std::slice::from_raw_parts(p, n))
-    }
-}
-
-unsafe fn slice_mut<'a, X>(p: *mut X, n: usize) -> Option<&'a mut [X]> {
-    if n == 0 {
-        Some(&mut [])
-    } else if p.is_null() {
-        None
-    } else {
-        Some(std::slice::from_raw_parts_mut(p, n))
-    }
 }
 
 const NULL_ARRAYS: &str = "valueReferences[] or values[] is NULL with a length > 0";

@@ -14,6 +14,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
 use fmi2::serial::Setup;
+use fmi2::snapshots::{Snapshots, Tagged};
 use fmi2::{CoSimulation, Model, ModelError, ModelExchange, ModelResult};
 use fmi2_description::{check_set, check_value, BaseType, Causality, Kind, Value, Variability, Variable};
 
@@ -155,8 +156,8 @@ pub struct Instance<M: Model> {
     me: Option<MeHooks<M>>,
     /// Strings of the last fmi3GetString (valid until the next one).
     strings: Vec<CString>,
-    /// This instance's live FMU states (addresses).
-    fmu_states: Vec<usize>,
+    /// This instance's live FMU states (the FMI 2.0 layer's bookkeeping).
+    fmu_states: Snapshots<Snapshot<M>>,
     /// Reused: serialized FMU states.
     blob: Vec<u8>,
     /// Reused: the event indicators behind their variables.
@@ -240,7 +241,7 @@ impl<M: Model> Instance<M> {
             cats: LAYER_CATEGORIES.map(category_bit::<M>),
             me,
             strings: Vec::new(),
-            fmu_states: Vec::new(),
+            fmu_states: Snapshots::new("FMUState"),
             blob: Vec::new(),
             indicators: vec![0.0; M::INFO.number_of_event_indicators()],
         }
@@ -904,18 +905,14 @@ impl<M: Model> Instance<M> {
     /// `slot` must be NULL or valid for reads and writes.
     pub unsafe fn get_fmu_state(&mut self, slot: *mut fmi3FMUState) -> fmi3Status {
         self.api("fmi3GetFMUState", mask::ANY, |i| {
-            if slot.is_null() {
-                return fail("FMUState is NULL");
-            }
-            if (*slot).is_null() {
-                let snap = i.snapshot();
-                store_new(&mut i.fmu_states, slot, snap);
-            } else {
-                let snap = snapshot_mut::<M>(&i.fmu_states, *slot)?;
-                snap.model.clone_from(&i.model);
-                snap.state = i.state;
-                snap.setup = i.setup;
-            }
+            let (model, state, setup) = (&i.model, i.state, i.setup);
+            let make = || Snapshot { magic: SNAPSHOT_MAGIC, model: model.clone(), state, setup };
+            let update = |snap: &mut Snapshot<M>| {
+                snap.model.clone_from(model);
+                snap.state = state;
+                snap.setup = setup;
+            };
+            i.fmu_states.save(slot, make, update).map_err(Fail)?;
             Ok(fmi3Status::fmi3OK)
         })
     }
@@ -924,7 +921,7 @@ impl<M: Model> Instance<M> {
     /// `state` is only dereferenced if it is a live state of this instance.
     pub unsafe fn set_fmu_state(&mut self, state: fmi3FMUState) -> fmi3Status {
         self.api("fmi3SetFMUState", mask::ANY, |i| {
-            let snap = snapshot_mut::<M>(&i.fmu_states, state)?;
+            let snap = i.fmu_states.get(state).map_err(Fail)?;
             i.model.clone_from(&snap.model);
             i.state = snap.state;
             i.setup = snap.setup;
@@ -936,21 +933,13 @@ impl<M: Model> Instance<M> {
     /// `slot` must be NULL or valid for reads and writes.
     pub unsafe fn free_fmu_state(&mut self, slot: *mut fmi3FMUState) -> fmi3Status {
         self.api("fmi3FreeFMUState", mask::ANY, |i| {
-            if slot.is_null() {
-                return fail("FMUState is NULL");
-            }
-            if (*slot).is_null() {
-                return Ok(fmi3Status::fmi3OK);
-            }
-            snapshot_mut::<M>(&i.fmu_states, *slot)?;
-            free_snapshot::<M>(&mut i.fmu_states, *slot);
-            *slot = std::ptr::null_mut();
+            i.fmu_states.release(slot).map_err(Fail)?;
             Ok(fmi3Status::fmi3OK)
         })
     }
 
     unsafe fn encode(&mut self, state: fmi3FMUState) -> Res<()> {
-        let snap = snapshot_mut::<M>(&self.fmu_states, state)?;
+        let snap = self.fmu_states.get(state).map_err(Fail)?;
         let (interface, emu) = (self.interface, self.event_mode_used);
         serial::encode(self.token, snap.state, interface, emu, &snap.setup, &snap.model, &mut self.blob);
         Ok(())
@@ -1009,9 +998,9 @@ impl<M: Model> Instance<M> {
             d.model.check_restored().map_err(|e| Fail(format!("serialized FMU state is not valid: {}", e.message())))?;
             if (*slot).is_null() {
                 let snap = Snapshot { magic: SNAPSHOT_MAGIC, model: d.model, state: d.state, setup: d.setup };
-                store_new(&mut i.fmu_states, slot, snap);
+                i.fmu_states.store(slot, snap);
             } else {
-                let snap = snapshot_mut::<M>(&i.fmu_states, *slot)?;
+                let snap = i.fmu_states.get(*slot).map_err(Fail)?;
                 snap.model = d.model;
                 snap.state = d.state;
                 snap.setup = d.setup;
@@ -1253,42 +1242,13 @@ impl<M: ModelExchange> Instance<M> {
 
 // ---- FMU-state bookkeeping ------------------------------------------------------
 
-unsafe fn snapshot_mut<'a, M>(live: &[usize], state: fmi3FMUState) -> Res<&'a mut Snapshot<M>> {
-    if state.is_null() {
-        return fail("FMUState is NULL");
+impl<M> Tagged for Snapshot<M> {
+    fn is_tagged(&self) -> bool {
+        self.magic == SNAPSHOT_MAGIC
     }
-    if !live.contains(&(state as usize)) {
-        return fail("FMUState is not a live FMU state of this instance (freed, or from another instance or FMU)");
-    }
-    let snap = &mut *(state as *mut Snapshot<M>);
-    if snap.magic != SNAPSHOT_MAGIC {
-        return fail("FMUState is not a live FMU state of this FMU (freed or foreign pointer)");
-    }
-    Ok(snap)
-}
-
-unsafe fn store_new<M>(live: &mut Vec<usize>, slot: *mut fmi3FMUState, snap: Snapshot<M>) {
-    let p = Box::into_raw(Box::new(snap));
-    live.push(p as usize);
-    *slot = p as fmi3FMUState;
-}
-
-/// # Safety
-/// `state` must be in `live`.
-unsafe fn free_snapshot<M>(live: &mut Vec<usize>, state: fmi3FMUState) {
-    live.retain(|&p| p != state as usize);
-    let mut b = Box::from_raw(state as *mut Snapshot<M>);
-    std::ptr::write_volatile(&mut b.magic, 0);
-    drop(b);
-}
-
-impl<M: Model> Drop for Instance<M> {
-    /// fmi3FreeInstance frees the FMU states the importer did not free.
-    fn drop(&mut self) {
-        for p in std::mem::take(&mut self.fmu_states) {
-            // SAFETY: every entry was allocated by store_new and is live.
-            unsafe { drop(Box::from_raw(p as *mut Snapshot<M>)) };
-        }
+    fn untag(&mut self) {
+        // Volatile: the store must survive even though the memory is freed next.
+        unsafe { std::ptr::write_volatile(&mut self.magic, 0) };
     }
 }
 

@@ -29,8 +29,11 @@
 //! placeholder token (as the FMI 2.0 GUID is of its XML). The output is
 //! deterministic.
 
-use fmi2_description::xml::{effective_initial, fmt_real, ModelDescription as Md2};
-use fmi2_description::{Causality, Initial, Kind, ModelInfo, Variability, Variable};
+use fmi2_description::xml::{
+    causality_str, default_experiment, effective_initial, initial_str, log_categories, unit_definitions, variability_str,
+    DefaultExperimentEl, LogCategories, ModelDescription as Md2, Real, UnitDefinitions,
+};
+use fmi2_description::{Causality, Kind, ModelInfo, Variable};
 use serde::{Serialize, Serializer};
 
 use crate::vr;
@@ -46,14 +49,6 @@ pub const GENERATOR_VERSION: &str = env!("CARGO_PKG_VERSION");
 #[derive(Debug, Clone)]
 pub struct ModelDescription {
     pub md: Md2,
-}
-
-struct Real(f64);
-
-impl Serialize for Real {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(&fmt_real(self.0))
-    }
 }
 
 /// A list of value references (`dependencies`).
@@ -133,32 +128,6 @@ struct Interface<'a> {
 }
 
 #[derive(Serialize)]
-struct UnitDefinitions<'a> {
-    #[serde(rename = "Unit")]
-    units: Vec<UnitEl<'a>>,
-}
-
-#[derive(Serialize)]
-struct UnitEl<'a> {
-    #[serde(rename = "@name")]
-    name: &'a str,
-    #[serde(rename = "BaseUnit")]
-    base_unit: BaseUnit,
-}
-
-#[derive(Serialize)]
-struct BaseUnit {
-    #[serde(rename = "@kg", skip_serializing_if = "Option::is_none")]
-    kg: Option<i32>,
-    #[serde(rename = "@m", skip_serializing_if = "Option::is_none")]
-    m: Option<i32>,
-    #[serde(rename = "@s", skip_serializing_if = "Option::is_none")]
-    s: Option<i32>,
-    #[serde(rename = "@rad", skip_serializing_if = "Option::is_none")]
-    rad: Option<i32>,
-}
-
-#[derive(Serialize)]
 struct TypeDefinitions<'a> {
     #[serde(rename = "Float64Type")]
     floats: Vec<Float64Type<'a>>,
@@ -193,32 +162,6 @@ struct Item<'a> {
     value: i32,
     #[serde(rename = "@description", skip_serializing_if = "str::is_empty")]
     description: &'a str,
-}
-
-#[derive(Serialize)]
-struct LogCategories<'a> {
-    #[serde(rename = "Category")]
-    categories: Vec<Category<'a>>,
-}
-
-#[derive(Serialize)]
-struct Category<'a> {
-    #[serde(rename = "@name")]
-    name: &'a str,
-    #[serde(rename = "@description")]
-    description: &'a str,
-}
-
-#[derive(Serialize)]
-struct DefaultExperimentEl {
-    #[serde(rename = "@startTime")]
-    start_time: Real,
-    #[serde(rename = "@stopTime")]
-    stop_time: Real,
-    #[serde(rename = "@tolerance", skip_serializing_if = "Option::is_none")]
-    tolerance: Option<Real>,
-    #[serde(rename = "@stepSize")]
-    step_size: Real,
 }
 
 #[derive(Serialize)]
@@ -322,34 +265,6 @@ struct Unknown {
     dependencies: Option<Vrs>,
 }
 
-fn causality_str(c: Causality) -> &'static str {
-    match c {
-        Causality::Parameter => "parameter",
-        Causality::CalculatedParameter => "calculatedParameter",
-        Causality::Input => "input",
-        Causality::Output => "output",
-        Causality::Local => "local",
-    }
-}
-
-fn variability_str(v: Variability) -> &'static str {
-    match v {
-        Variability::Constant => "constant",
-        Variability::Fixed => "fixed",
-        Variability::Tunable => "tunable",
-        Variability::Discrete => "discrete",
-        Variability::Continuous => "continuous",
-    }
-}
-
-fn initial_str(i: Initial) -> &'static str {
-    match i {
-        Initial::Exact => "exact",
-        Initial::Approx => "approx",
-        Initial::Calculated => "calculated",
-    }
-}
-
 /// The FMI 2.0 function names the table's descriptions mention, and their
 /// FMI 3.0 counterparts (the same text serves both XMLs).
 pub const FMI3_WORDING: [(&str, &str); 4] = [
@@ -369,10 +284,6 @@ pub fn fmi3_wording(s: &str) -> std::borrow::Cow<'_, str> {
         out = out.replace(a, b);
     }
     out.into()
-}
-
-fn nonzero(x: i32) -> Option<i32> {
-    (x != 0).then_some(x)
 }
 
 /// The name of the k-th (0-based) event indicator variable.
@@ -555,16 +466,7 @@ impl ModelDescription {
             variable_naming_convention: "flat",
             model_exchange: md.model_exchange.map(|_| interface(false)),
             co_simulation: interface(true),
-            unit_definitions: (!md.units.is_empty()).then(|| UnitDefinitions {
-                units: md
-                    .units
-                    .iter()
-                    .map(|u| UnitEl {
-                        name: u.name,
-                        base_unit: BaseUnit { kg: nonzero(u.kg), m: nonzero(u.m), s: nonzero(u.s), rad: nonzero(u.rad) },
-                    })
-                    .collect(),
-            }),
+            unit_definitions: unit_definitions(&md.units),
             type_definitions: (!enums.is_empty() || !units.is_empty()).then(|| TypeDefinitions {
                 floats: units.iter().map(|&u| Float64Type { name: u, unit: u }).collect(),
                 enumerations: enums
@@ -579,15 +481,8 @@ impl ModelDescription {
                     })
                     .collect(),
             }),
-            log_categories: (!md.log_categories.is_empty()).then(|| LogCategories {
-                categories: md.log_categories.iter().map(|(name, description)| Category { name, description }).collect(),
-            }),
-            default_experiment: DefaultExperimentEl {
-                start_time: Real(de.start_time),
-                stop_time: Real(de.stop_time),
-                tolerance: de.tolerance.map(Real),
-                step_size: Real(de.step_size),
-            },
+            log_categories: log_categories(&md.log_categories),
+            default_experiment: default_experiment(de),
             model_variables: ModelVariables { variables },
             model_structure: ModelStructure { elements: structure },
         }
