@@ -5,9 +5,9 @@
 #   make          dist/fmi3/TrackedVehicle.fmu with binaries/x86_64-linux
 #   make dist     the same FMU with every platform there is: x86_64-windows when the Windows
 #                 toolchain is installed (tools/win64; WIN64=no skips it), and the prebuilt
-#                 binaries of FMI3_DIST_BINARIES (PLATFORM=PATH, e.g. the aarch64 build's
-#                 aarch64-linux=<its libtracked_vehicle_fmi3.so>; a fragment read before this one,
-#                 mk/aarch64.mk, sets it and gives PATH a rule: it becomes a prerequisite)
+#                 binaries of FMI3_DIST_BINARIES (PLATFORM=PATH: aarch64-linux from the aarch64
+#                 toolchain of mk/aarch64.mk when it is installed, below; any PATH with a rule
+#                 becomes a prerequisite)
 #
 # $(FMI3_PLATFORMS) records the platforms, as $(FMU_PLATFORMS) does for the FMI 2.0 FMU: what
 # `make dist` added is kept, and a later `make` after a source change rebuilds all of it.
@@ -18,6 +18,15 @@ FMI3_WIN64_DLL := target/win64/x86_64-pc-windows-gnu/release/tracked_vehicle_fmi
 FMI3_PLATFORMS := target/fmi3-platforms
 FMI3_PACKAGE   := $(PACKAGE_FMU) --fmi-version 3 --references --out $(FMI3_FMU)
 FMI3_DIST_BINARIES ?=
+# aarch64-linux: the FMI 3.0 library cross-built with mk/aarch64.mk's toolchain and script
+# (read before this fragment: AARCH64_PRESENT, AARCH64_TARGET), when the toolchain is there.
+ifeq ($(AARCH64_PRESENT),yes)
+FMI3_AARCH64_SO := target/aarch64/$(AARCH64_TARGET)/release/libtracked_vehicle_fmi3.so
+FMI3_DIST_BINARIES += aarch64-linux=$(FMI3_AARCH64_SO)
+$(FMI3_AARCH64_SO): $(RUST_SOURCES) $(FMI3_SOURCES) tools/aarch64/build-so.sh
+	tools/aarch64/build-so.sh tracked_vehicle_fmi3 3
+	@touch $@
+endif
 # The prebuilt binaries of the platforms recorded (prerequisites), and those platforms' names.
 FMI3_RECORDED  := $(shell cat $(FMI3_PLATFORMS) 2>/dev/null)
 FMI3_PREBUILT  := $(foreach b,$(FMI3_DIST_BINARIES),$(if $(filter $(firstword $(subst =, ,$(b))),$(FMI3_RECORDED)),$(b)))
