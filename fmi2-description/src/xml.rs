@@ -387,6 +387,8 @@ pub struct BaseUnit {
     m: Option<i32>,
     #[serde(rename = "@s", skip_serializing_if = "Option::is_none")]
     s: Option<i32>,
+    #[serde(rename = "@A", skip_serializing_if = "Option::is_none")]
+    a: Option<i32>,
     #[serde(rename = "@rad", skip_serializing_if = "Option::is_none")]
     rad: Option<i32>,
 }
@@ -543,7 +545,13 @@ pub fn unit_definitions(units: &[Unit]) -> Option<UnitDefinitions<'_>> {
             .iter()
             .map(|u| UnitEl {
                 name: u.name,
-                base_unit: BaseUnit { kg: nonzero(u.kg), m: nonzero(u.m), s: nonzero(u.s), rad: nonzero(u.rad) },
+                base_unit: BaseUnit {
+                    kg: nonzero(u.kg),
+                    m: nonzero(u.m),
+                    s: nonzero(u.s),
+                    a: nonzero(u.a),
+                    rad: nonzero(u.rad),
+                },
             })
             .collect(),
     })
