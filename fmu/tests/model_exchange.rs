@@ -551,3 +551,113 @@ fn declared_initialization_dependencies_cover_every_parameter_that_matters() {
         }
     }
 }
+
+/// The FMI Compliance Checker's Model Exchange loop (its fmi2_me_sim.c):
+/// explicit Euler with the fixed step `h`, a state event when an indicator's
+/// product with its value after the last event is < 0 (detected at the end
+/// of the step, not located), the event iteration, the states read again
+/// when the FMU says it changed them. Returns the states after every step,
+/// the number of events and of events that changed the states.
+fn checker_euler(inst: &Instance, h: f64, t_end: f64) -> (Vec<[f64; NX]>, usize, usize) {
+    let mut x = inst.states();
+    let mut z_prev = inst.indicators();
+    let (mut events, mut resets) = (0, 0);
+    let mut out = vec![x];
+    let n = (t_end / h).round() as usize;
+    for k in 1..=n {
+        let dx = inst.derivatives();
+        assert_eq!(unsafe { fmi2SetTime(inst.c, k as f64 * h) }, OK);
+        for i in 0..NX {
+            x[i] += h * dx[i];
+        }
+        inst.set_states(&x);
+        let z = inst.indicators();
+        if z.iter().zip(&z_prev).any(|(a, b)| a * b < 0.0) {
+            let info = inst.event();
+            assert_eq!(info.new_discrete_states_needed, 0, "one pass of the event update suffices");
+            events += 1;
+            if info.values_changed != 0 {
+                resets += 1;
+                x = inst.states();
+            }
+            z_prev = inst.indicators();
+        }
+        out.push(x);
+    }
+    (out, events, resets)
+}
+
+/// Issue 17 item 4: from the default V0 = 0.228 m/s with stopped tracks, the
+/// checker's Euler at h = 10 ms alternated vx = ±0.07 m/s for ever (±5e-3 at
+/// 1 ms). The step that jumps across the stiction band is now recognised at
+/// its event and the velocity set to 0 where the traction holds the vehicle
+/// (hybrid::event_update): vx is exactly 0 from then on. X is off the
+/// co-simulation by Euler's own error, less than one step's travel h·V0
+/// (the first step alone travels 2.28 mm at 10 ms; the vehicle stops after
+/// 1.74 mm): the 1e-4 m of the issue needs h < 0.9 ms, see docs/model.md.
+#[test]
+fn explicit_euler_without_event_location_comes_to_rest() {
+    let v0 = Params::default().v0;
+    for law in [0, 1] {
+        let mut cs = Instance::new("cs", false);
+        let set_law = |inst: &Instance| unsafe {
+            let (r, v) = (vr::LATERAL_LAW, law);
+            assert_eq!(fmi2SetInteger(inst.c, &r, 1, &v), OK);
+        };
+        set_law(&cs);
+        cs.setup_and_init(0.0);
+        for k in 0..100 {
+            assert_eq!(cs.do_step(k as f64 * 0.01, 0.01), OK);
+        }
+        let x_cs = cs.get_reals(&[vr::X])[0];
+        assert_eq!(cs.get_reals(&[vr::VX])[0], 0.0, "co-simulation at rest");
+        for h in [0.01, 0.001, 1e-4] {
+            let mut me = Instance::new_me("me", false);
+            set_law(&me);
+            me.me_init();
+            let mut info = EventInfo::default();
+            unsafe {
+                assert_eq!(fmi2NewDiscreteStates(me.c, &mut info), OK);
+                assert_eq!(info.values_changed, 0, "nothing to project at the initial point");
+                assert_eq!(fmi2EnterContinuousTimeMode(me.c), OK);
+            }
+            let (xs, events, resets) = checker_euler(&me, h, 1.0);
+            let last = xs.last().unwrap();
+            let rest_from = xs.iter().position(|x| x[3] == 0.0).expect("comes to rest");
+            println!(
+                "law {law} Euler h = {h}: at rest (vx = 0) from t = {:.4} s, X = {:.6e} m (CS {x_cs:.6e}, \
+                 ME - CS = {:.3e} m), {events} events, {resets} with the states changed",
+                rest_from as f64 * h,
+                last[0],
+                last[0] - x_cs
+            );
+            assert!(xs[rest_from..].iter().all(|x| x[3] == 0.0 && x[4] == 0.0 && x[5] == 0.0 && x[0] == last[0]));
+            assert!(rest_from as f64 * h < 0.03, "stops within the braking time (15 ms) and two steps");
+            assert_eq!(resets, 1, "one projection");
+            assert!(last[0] > x_cs && last[0] - x_cs < h * v0, "X {} vs {x_cs}: Euler's error is below h V0", last[0]);
+        }
+    }
+}
+
+/// Where the traction cannot hold the vehicle, the velocity is not touched:
+/// tracks reversed at −4 rad/s (r·ω = −0.1 m/s) from V0 = 0.228 m/s drive
+/// the vehicle through zero and backwards under the same Euler.
+#[test]
+fn explicit_euler_through_a_driven_reversal_is_not_projected() {
+    for h in [0.01, 0.001] {
+        let mut me = Instance::new_me("me", false);
+        assert_eq!(me.set_real_many(&[vr::OMEGA_L, vr::OMEGA_R], &[-4.0, -4.0]), OK);
+        me.me_init();
+        let mut info = EventInfo::default();
+        unsafe {
+            assert_eq!(fmi2NewDiscreteStates(me.c, &mut info), OK);
+            assert_eq!(fmi2EnterContinuousTimeMode(me.c), OK);
+        }
+        let (xs, events, resets) = checker_euler(&me, h, 1.0);
+        let tail = &xs[xs.len() / 2..];
+        let mean_u = tail.iter().map(|x| x[3]).sum::<f64>() / tail.len() as f64;
+        println!("reversal, Euler h = {h}: mean vx over the last 0.5 s {mean_u:.4} m/s, {events} events, {resets} projections");
+        assert_eq!(resets, 0);
+        assert!(mean_u < -0.05, "drives backwards: mean vx {mean_u}");
+    }
+}

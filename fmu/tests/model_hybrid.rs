@@ -2,7 +2,8 @@
 //! integrating the right-hand side with FROZEN modes (`hybrid::rhs_frozen`,
 //! its exact Jacobian `deriv::linearize(.., Some(modes))`) and handling the
 //! events signalled by `hybrid::event_indicators` (choosing the modes again
-//! with `hybrid::modes_at`) reproduces the converged co-simulation solution
+//! with `hybrid::event_update`, which never projects a velocity when the
+//! events are located) reproduces the converged co-simulation solution
 //! within 1e-5 m and 1e-5 rad, on the paper's manoeuvres, a stop-and-go and
 //! a reversal, for both lateral laws. The integrator is this file's own: an
 //! adaptive Rosenbrock 2(3) on all six states with a full 6×6 Jacobian, and
@@ -104,10 +105,16 @@ fn me_run(c: &Consts, y0: State, inp: Inp, t_end: f64) -> Run {
     let (mut events, mut steps) = (0, 0);
     let mut samples = vec![];
     let n = (t_end / 0.1).round() as usize;
+    let mut modes = hybrid::modes_at(c, &y, inp(0.0));
     for k in 0..n {
         let t0 = 0.1 * k as f64;
         let om = inp(t0);
-        let mut modes = hybrid::modes_at(c, &y, om);
+        // The time event of the input step: the FMU's event update. With
+        // located events it never projects a velocity (module doc of
+        // hybrid: "Coming to rest").
+        let (m, projected) = hybrid::event_update(c, &mut y, om, &modes);
+        assert!(!projected, "rest projection at a located time event, t = {t0}");
+        modes = m;
         let mut t: f64 = 0.0;
         while t < 0.1 * (1.0 - 1e-12) {
             let hh = h.min(0.1 - t);
@@ -135,7 +142,9 @@ fn me_run(c: &Consts, y0: State, inp: Inp, t_end: f64) -> Run {
                 }
                 y = step(c, &y, om, &modes, hi, rtol, atol).0;
                 t += hi;
-                modes = hybrid::modes_at(c, &y, om);
+                let (m, projected) = hybrid::event_update(c, &mut y, om, &modes);
+                assert!(!projected, "rest projection at a located state event, t = {}", t0 + t);
+                modes = m;
                 events += 1;
                 assert!(events < 100_000, "Zeno: {events} events");
                 continue;

@@ -17,6 +17,45 @@
 //!   [`modes_at`] would choose; one reaching ≤ 0 is an event (then choose
 //!   the modes again with [`modes_at`]).
 //!
+//! - [`event_update`]: the event update (fmi2NewDiscreteStates,
+//!   fmi3UpdateDiscreteStates): the modes chosen again, and the **rest
+//!   projection** of an integrator step that jumped across a stiction
+//!   element's sticking set (see below).
+//!
+//! # Coming to rest under integrators that do not locate events
+//!
+//! An integrator that locates events (CVode, the Rosenbrock of
+//! `fmu/tests/model_hybrid.rs`) stops at the boundary of the stiction band
+//! (`|w| = eps`) and of the sticking set inside it, and the modes chosen
+//! there follow the velocity down to rest. A fixed-step explicit one (the
+//! FMI Compliance Checker's Euler, fmpy's `Euler`, fmi-sim, Simulink's
+//! fixed-step mode) detects the sign change only at the end of its step: from
+//! V0 = 0.228 m/s with stopped tracks the vehicle brakes at 14.9 m/s², 0.149
+//! m/s per 10-ms step, so the step jumps over the 0.02 m/s wide band, and
+//! the traction's stiffness near zero slip (≈ −3.1e4 /s, docs/model.md
+//! "Stiffness") is far beyond Euler's stability: the velocity alternates
+//! ±0.07 m/s forever (±5e-3 m/s inside the band at 1 ms).
+//!
+//! [`event_update`] recognises such a step from the modes that were frozen
+//! over it and the point it ended at, element by element:
+//! - `Sliding(s)` and `s·w < 0`: the velocity changed sign, it crossed the
+//!   whole band (an event-locating integrator stops at `s·w = eps` first);
+//! - `BreakAway(s)` and `s·(F + f w/eps) < −f`: it crossed the whole
+//!   sticking set `|F + f w/eps| ≤ f` (one that locates stops on its edge).
+//!
+//! Where that element can stick at zero velocity (the stiction rule chooses
+//! `Sticking` there, with the other velocities as they are: the traction can
+//! hold the vehicle, as at rest with stopped tracks), its velocity is set to
+//! 0 and it sticks (a state change at an event: `valuesOfContinuousStatesChanged`).
+//! Sticking at `w = 0` has `ẇ = 0` (up to the coupling terms `v r`, `−u r`),
+//! so the explicit integrator then stays at rest. Where it cannot stick
+//! (a reversal: the traction drives it through zero), nothing is changed.
+//! An integrator that locates events never makes such a step, so its
+//! results are unchanged (bitwise); Co-Simulation never calls this.
+//! Positions are not touched: the distance the integrator's step travelled
+//! is its own error (at h = 10 ms the first Euler step alone travels
+//! h·V0 = 2.28 mm, where the vehicle stops after 1.74 mm).
+//!
 //! What is left between events, and why it needs no event: the slip
 //! denominator `max(|r ω|, |v_k|, v_eps)` and `|i|` in eq (4) (continuous,
 //! with a kink in the derivative: law 0's shear factor is C¹ at zero slip),
@@ -96,6 +135,58 @@ pub fn eval_all(
 /// The modes the stiction rule chooses at `(x, omega)`.
 pub fn modes_at(c: &Consts, x: &State, omega: [f64; 2]) -> Modes {
     Modes(vel_core(c, x[3], x[4], x[5], omega, None).regimes)
+}
+
+/// Did the step that ended at `w` jump across the sticking set of a stiction
+/// element whose regime was `z` over it (module doc: "Coming to rest")?
+/// `f_app`, `cap`: the element's applied force and capacity at the end point.
+#[inline]
+pub fn jumped_sticking_set(f_app: f64, cap: f64, w: f64, eps: f64, z: Regime) -> bool {
+    let s = f64::from(z.sign);
+    match z.mode {
+        Mode::Sliding => s * w < 0.0,
+        Mode::BreakAway => s * (f_app + cap * w / eps) < -cap,
+        Mode::Sticking | Mode::Smooth => false,
+    }
+}
+
+/// The event update at `x` (fmi2NewDiscreteStates, fmi3UpdateDiscreteStates)
+/// after a step over which the modes `before` were frozen: the modes chosen
+/// at the point ([`modes_at`]), after the rest projection (module doc:
+/// "Coming to rest"): the velocity of each element whose step jumped across
+/// its sticking set and that can stick at zero velocity is set to 0 in `x`.
+/// Returns the modes and whether `x` changed. Without such a step this is
+/// [`modes_at`] and `x` is untouched.
+pub fn event_update(c: &Consts, x: &mut State, omega: [f64; 2], before: &Modes) -> (Modes, bool) {
+    let g = vel_core(c, x[3], x[4], x[5], omega, Some(&before.0));
+    let eps = [c.v_eps, c.v_eps, c.r_eps];
+    let jumped: [bool; 3] = std::array::from_fn(|k| {
+        let (f_app, cap) = g.stiction_forces[k];
+        jumped_sticking_set(f_app, cap, x[3 + k], eps[k], before.0[k])
+    });
+    if !jumped.contains(&true) {
+        return (modes_at(c, x, omega), false);
+    }
+    // Zero every element that jumped; keep the zero only where the element
+    // sticks there (an element that cannot stick gets its velocity back, and
+    // the others are checked again with it).
+    let mut y = *x;
+    let mut rest = jumped;
+    loop {
+        for k in 0..3 {
+            y[3 + k] = if rest[k] { 0.0 } else { x[3 + k] };
+        }
+        let m = modes_at(c, &y, omega);
+        let holds: [bool; 3] = std::array::from_fn(|k| !rest[k] || m.0[k].mode == Mode::Sticking);
+        if holds == [true; 3] {
+            let changed = (3..6).any(|k| y[k].to_bits() != x[k].to_bits());
+            *x = y;
+            return (m, changed);
+        }
+        for k in 0..3 {
+            rest[k] &= holds[k];
+        }
+    }
 }
 
 /// `ẋ` and the signals with the modes frozen.

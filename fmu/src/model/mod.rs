@@ -21,7 +21,10 @@
 //! between, so that the right-hand side, the outputs and their directional
 //! derivatives are smooth between events; the six event indicators
 //! ([`hybrid::event_indicators`]) change sign where the frozen modes stop
-//! being the ones the stiction rule would choose. No time events.
+//! being the ones the stiction rule would choose. No time events. At an
+//! event after a step that jumped across a sticking set (an integrator that
+//! does not locate events), the velocity is set to 0 where the element can
+//! stick ([`hybrid::event_update`]: comes to rest under explicit solvers).
 //! `mode_selection = 1` chooses the modes at every evaluation instead (for
 //! tools that evaluate the right-hand side pointwise and never enter event
 //! mode, e.g. CasADi). Traction law 1 (as printed) is refused in Model
@@ -710,12 +713,22 @@ impl ModelExchange for TrackedVehicle {
         x.copy_from_slice(&[1.0, 1.0, 1.0, 0.1, 0.01, 0.1]);
     }
 
-    /// Choose the modes at the current point (one pass suffices: the
-    /// choice does not depend on the modes before, so no event iteration).
+    /// Choose the modes at the current point, after the rest projection of
+    /// a step that jumped across a sticking set ([`hybrid::event_update`]:
+    /// the velocity set to 0, `valuesOfContinuousStatesChanged`). One pass
+    /// suffices: the modes chosen at the new point are final, so no event
+    /// iteration. With `mode_selection = 1` the frozen modes were not used,
+    /// so there is nothing to project: the modes are chosen at the point.
     fn new_discrete_states(&mut self) -> ModelResult<EventUpdate> {
         let c = self.consts_checked()?;
-        self.modes = Some(hybrid::modes_at(&c, &self.state, self.omega));
-        Ok(EventUpdate::default())
+        let (modes, changed) = match (self.modes, self.options.mode_selection) {
+            (Some(before), ModeSelection::Events) if self.initialized => {
+                hybrid::event_update(&c, &mut self.state, self.omega, &before)
+            }
+            _ => (hybrid::modes_at(&c, &self.current_state(), self.omega), false),
+        };
+        self.modes = Some(modes);
+        Ok(EventUpdate { values_of_continuous_states_changed: changed, ..EventUpdate::default() })
     }
 
     fn describe_discrete_state(&self) -> String {
