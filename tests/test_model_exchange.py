@@ -189,3 +189,37 @@ def test_fmi_sim_model_exchange_agrees_with_converged_cosimulation(fmu_path, lat
         print(f"fmi-sim ME (Euler {h:g}/{h / 2:g} s, extrapolated) law {lateral_law} {name}: "
               f"{ep:.2e} m, {epsi:.2e} rad (h/2 alone {ep_fine:.1e} m)")
         assert ep < 1e-5 and epsi < 1e-5, f"{name}: {ep:e} m, {epsi:e} rad"
+
+
+FMU3 = Path(os.environ.get("TV_FMU3", ROOT / "dist" / "fmi3" / "TrackedVehicle.fmu"))
+
+
+@pytest.mark.parametrize("fmi", ["2.0", "3.0"])
+@pytest.mark.parametrize("h", [0.01, 0.001])
+def test_fmpy_euler_comes_to_rest_from_the_default_experiment(fmu_path, fmi, h):
+    """Issue 17 item 4: fmpy's Euler (fixed step, events detected at the end of a step, not
+    located) from V0 = 0.228 m/s with the tracks stopped: at rest (vx = 0 exactly) within two
+    steps of the end of the braking (15 ms), through the rest projection of the event update
+    (valuesOfContinuousStatesChanged); before it, vx alternated +-0.07 m/s (h = 10 ms).
+    X is off the Co-Simulation by Euler's error, about h V0 / 2 (docs/model.md)."""
+    from fmpy import simulate_fmu
+
+    path = fmu_path if fmi == "2.0" else str(FMU3)
+    if fmi == "3.0" and not FMU3.is_file():
+        pytest.skip(f"no FMI 3.0 FMU at {FMU3} (`make` builds it once the fmi3 crate is there; or set TV_FMU3)")
+    out = ["X", "vx", "vy", "yaw_rate"]
+    cs = simulate_fmu(fmu_path, fmi_type="CoSimulation", stop_time=1.0, output_interval=0.01, output=out)
+    me = simulate_fmu(path, fmi_type="ModelExchange", solver="Euler", step_size=h, output_interval=h,
+                      stop_time=1.0, output=out)
+    x_cs, end = cs["X"][-1], me[-1]
+    # fmpy records an event twice (before and after its update): at rest from the last
+    # row with vx != 0 (the event's left limit) on.
+    last_moving = np.flatnonzero(me["vx"] != 0.0)[-1]
+    at_rest = me["time"][last_moving]
+    print(f"fmpy Euler FMI {fmi} h = {h:g} s: at rest from t = {at_rest:g} s, end vx = {end['vx']:g} m/s, "
+          f"X = {end['X']:.6e} m, X - X_CS = {end['X'] - x_cs:.3e} m")
+    assert cs["vx"][-1] == 0.0 and abs(end["vx"]) <= 1e-6 and end["vy"] == 0.0 and end["yaw_rate"] == 0.0
+    assert at_rest <= 0.015 + 2 * h
+    rest = me[last_moving + 1:]
+    assert rest["time"][0] == at_rest and np.all(rest["X"] == end["X"])
+    assert 0.0 < end["X"] - x_cs < h * 0.228
