@@ -33,7 +33,7 @@
 //! V0 = 0.228 m/s with stopped tracks the vehicle brakes at 14.9 m/s², 0.149
 //! m/s per 10-ms step, so the step jumps over the 0.02 m/s wide band, and
 //! the traction's stiffness near zero slip (≈ −3.1e4 /s, docs/model.md
-//! "Stiffness") is far beyond Euler's stability: the velocity alternates
+//! "Stiffness and explicit solvers") is far beyond Euler's stability: it alternates
 //! ±0.07 m/s forever (±5e-3 m/s inside the band at 1 ms).
 //!
 //! [`event_update`] recognises such a step from the modes that were frozen
