@@ -691,7 +691,10 @@ impl ModelDescription {
             model_exchange: self.model_exchange.map(|_| ModelExchangeEl {
                 model_identifier: self.model_identifier,
                 needs_execution_tool: false,
-                completed_integrator_step_not_needed: true,
+                // Needed: the layer passes it to ModelExchange::completed_integrator_step,
+                // which tells a model a point its importer's integrator stepped to from
+                // one the importer set (the TrackedVehicle's rest projection needs that).
+                completed_integrator_step_not_needed: false,
                 can_be_instantiated_only_once_per_process: false,
                 can_not_use_memory_management_functions: true,
                 can_get_and_set_fmu_state: true,

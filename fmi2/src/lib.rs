@@ -146,8 +146,10 @@
 //!   seeds must be finite; no non-finite derivative, indicator or directional
 //!   derivative leaves with fmi2OK.
 //! - fmi2NewDiscreteStates never asks for another iteration, never sets a
-//!   time event; fmi2CompletedIntegratorStep never asks for event mode
-//!   (completedIntegratorStepNotNeeded="true").
+//!   time event; fmi2CompletedIntegratorStep never asks for event mode, but
+//!   is needed (completedIntegratorStepNotNeeded="false"): it is passed to
+//!   `ModelExchange::completed_integrator_step`, which tells the model that
+//!   the current point is an integrator's step, not one the importer set.
 //! - fmi2GetDirectionalDerivative (both interfaces): vUnknown outputs or
 //!   state derivatives, vKnown inputs or continuous states.
 //! - An FMU state restores the interface's own states only: a blob of the

@@ -1616,7 +1616,15 @@ impl MeRunner {
                         e = Expect::Err;
                     }
                     if self.outcome(fmi2NewDiscreteStates(c, p), e, il, &format!("fmi2NewDiscreteStates(null={null})"))? {
-                        prop_assert_eq!(info, EventInfo::default());
+                        // The only state change at an event: the rest projection
+                        // (hybrid::event_update) sets velocities to exactly 0.
+                        prop_assert_eq!(EventInfo { values_changed: 0, ..info }, EventInfo::default());
+                        prop_assert!(info.values_changed == 0 || info.values_changed == 1, "{info:?}");
+                        if info.values_changed == 1 {
+                            let mut x = [0.0; 6];
+                            prop_assert_eq!(fmi2GetContinuousStates(c, x.as_mut_ptr(), 6), OK);
+                            prop_assert!(x[3..].contains(&0.0), "states changed but no velocity at rest: {x:?}");
+                        }
                     }
                 }
                 MeOp::EnterCtMode => {

@@ -553,9 +553,10 @@ fn declared_initialization_dependencies_cover_every_parameter_that_matters() {
 }
 
 /// The FMI Compliance Checker's Model Exchange loop (its fmi2_me_sim.c):
-/// explicit Euler with the fixed step `h`, a state event when an indicator's
-/// product with its value after the last event is < 0 (detected at the end
-/// of the step, not located), the event iteration, the states read again
+/// explicit Euler with the fixed step `h`, fmi2CompletedIntegratorStep after
+/// each step, a state event when an indicator's product with its value after
+/// the last event is < 0 (detected at the end of the step, not located), the
+/// event iteration, the states read again
 /// when the FMU says it changed them. Returns the states after every step,
 /// the number of events and of events that changed the states.
 fn checker_euler(inst: &Instance, h: f64, t_end: f64) -> (Vec<[f64; NX]>, usize, usize) {
@@ -572,6 +573,9 @@ fn checker_euler(inst: &Instance, h: f64, t_end: f64) -> (Vec<[f64; NX]>, usize,
         }
         inst.set_states(&x);
         let z = inst.indicators();
+        let (mut enter, mut term) = (7, 7);
+        assert_eq!(unsafe { fmi2CompletedIntegratorStep(inst.c, 1, &mut enter, &mut term) }, OK);
+        assert_eq!((enter, term), (0, 0));
         if z.iter().zip(&z_prev).any(|(a, b)| a * b < 0.0) {
             let info = inst.event();
             assert_eq!(info.new_discrete_states_needed, 0, "one pass of the event update suffices");
@@ -660,4 +664,40 @@ fn explicit_euler_through_a_driven_reversal_is_not_projected() {
         assert_eq!(resets, 0);
         assert!(mean_u < -0.05, "drives backwards: mean vx {mean_u}");
     }
+}
+
+/// A point the importer sets (fmi2SetContinuousStates, event mode: the
+/// linearization recipe of the README, CasADi's reference point, the
+/// harness's MeModel) is never projected, even where an integrator's step
+/// to it would be: only fmi2CompletedIntegratorStep makes it an
+/// integrator's step.
+#[test]
+fn a_point_the_importer_sets_is_not_projected() {
+    let mut me = Instance::new_me("me", false);
+    me.me_init();
+    let mut info = EventInfo::default();
+    unsafe {
+        assert_eq!(fmi2NewDiscreteStates(me.c, &mut info), OK);
+        assert_eq!(fmi2EnterContinuousTimeMode(me.c), OK);
+    }
+    // Modes now u Sliding(+) (V0 = 0.228 m/s); the point: u = -0.07 m/s,
+    // stopped tracks, where the rest holds.
+    let x = [0.003, 0.0, 0.0, -0.07, 0.0, 0.0];
+    me.set_states(&x);
+    let info = me.event();
+    assert_eq!(info.values_changed, 0);
+    assert_eq!(me.states(), x, "the point the importer set");
+    assert!(me.derivatives()[3] > 10.0, "modes chosen there: Sliding(-), braking");
+    // The same point as an integrator's step: projected.
+    me.set_states(&[0.003, 0.0, 0.0, 0.07, 0.0, 0.0]);
+    me.event();
+    me.set_states(&x);
+    let (mut enter, mut term) = (7, 7);
+    assert_eq!(unsafe { fmi2CompletedIntegratorStep(me.c, 1, &mut enter, &mut term) }, OK);
+    let info = me.event();
+    assert_eq!(info.values_changed, 1);
+    assert_eq!(me.states(), [0.003, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(me.derivatives(), [0.0; NX], "at rest, held");
+    // The flag is spent by the event update: a second event leaves the state.
+    assert_eq!(me.event().values_changed, 0);
 }

@@ -287,9 +287,11 @@ fn xml_is_well_formed_with_fmi_header() {
     assert_eq!(cs.attr("providesDirectionalDerivative"), Some("true"));
     let me = root.child("ModelExchange");
     assert_eq!(me.attr("modelIdentifier"), Some(table::MODEL_IDENTIFIER));
-    for key in ["canGetAndSetFMUstate", "canSerializeFMUstate", "providesDirectionalDerivative", "completedIntegratorStepNotNeeded"] {
+    for key in ["canGetAndSetFMUstate", "canSerializeFMUstate", "providesDirectionalDerivative"] {
         assert_eq!(me.attr(key), Some("true"), "{key}");
     }
+    // The model needs fmi2CompletedIntegratorStep (its rest projection, hybrid::event_update).
+    assert_eq!(me.attr("completedIntegratorStepNotNeeded"), Some("false"));
 
     let de = root.child("DefaultExperiment");
     assert_eq!(opt_f64(de, "startTime"), Some(0.0));

@@ -125,6 +125,12 @@ pub struct TrackedVehicle {
     pub modes: Option<Modes>,
     /// Counters of the last do_step (diagnostics; not part of the FMU state).
     pub last_stats: Stats,
+    /// Model Exchange: the current state is one the importer's integrator
+    /// stepped to (fmi2CompletedIntegratorStep since the last
+    /// fmi2SetContinuousStates and the last event update), not one it set:
+    /// only such a point may get the rest projection
+    /// ([`hybrid::event_update`]). Not part of the FMU state.
+    pub stepped: bool,
     derived: Option<Derived>,
     signal_cache: Option<SignalCache>,
     generation: u64,
@@ -261,6 +267,7 @@ impl TrackedVehicle {
             solver_memory: SolverMemory::default(),
             modes: None,
             last_stats: Stats::default(),
+            stepped: false,
             derived: None,
             signal_cache: None,
             generation: 0,
@@ -398,6 +405,7 @@ impl TrackedVehicle {
             if let Some(k) = STATE_VRS.iter().position(|&s| s == vr) {
                 let Value::Real(v) = x else { return Ok(false) };
                 self.state[k] = v;
+                self.stepped = false;
                 return Ok(true);
             }
         }
@@ -693,6 +701,7 @@ impl ModelExchange for TrackedVehicle {
 
     fn set_continuous_states(&mut self, x: &[f64]) -> ModelResult<()> {
         self.state.copy_from_slice(x);
+        self.stepped = false;
         Ok(())
     }
 
@@ -727,18 +736,30 @@ impl ModelExchange for TrackedVehicle {
     /// a step that jumped across a sticking set ([`hybrid::event_update`]:
     /// the velocity set to 0, `valuesOfContinuousStatesChanged`). One pass
     /// suffices: the modes chosen at the new point are final, so no event
-    /// iteration. With `mode_selection = 1` the frozen modes were not used,
-    /// so there is nothing to project: the modes are chosen at the point.
+    /// iteration. Only a point the integrator stepped to is projected
+    /// ([`Self::stepped`]): a point the importer set (fmi2SetContinuousStates,
+    /// then event mode: the linearization recipe, CasADi's reference) gets
+    /// the modes chosen there and nothing else. With `mode_selection = 1`
+    /// the frozen modes were not used: nothing to project either.
     fn new_discrete_states(&mut self) -> ModelResult<EventUpdate> {
         let c = self.consts_checked()?;
+        let stepped = std::mem::replace(&mut self.stepped, false);
         let (modes, changed) = match (self.modes, self.options.mode_selection) {
-            (Some(before), ModeSelection::Events) if self.initialized => {
+            (Some(before), ModeSelection::Events) if self.initialized && stepped => {
                 hybrid::event_update(&c, &mut self.state, self.omega, &before)
             }
             _ => (hybrid::modes_at(&c, &self.current_state(), self.omega), false),
         };
         self.modes = Some(modes);
         Ok(EventUpdate { values_of_continuous_states_changed: changed, ..EventUpdate::default() })
+    }
+
+    /// fmi2CompletedIntegratorStep / fmi3CompletedIntegratorStep: the current
+    /// state is an integrator's step (the FMU declares the call needed). No
+    /// step events.
+    fn completed_integrator_step(&mut self) -> ModelResult<bool> {
+        self.stepped = true;
+        Ok(false)
     }
 
     fn describe_discrete_state(&self) -> String {
