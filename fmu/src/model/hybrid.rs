@@ -37,7 +37,9 @@
 //! ±0.07 m/s forever (±5e-3 m/s inside the band at 1 ms).
 //!
 //! [`event_update`] recognises such a step from the modes that were frozen
-//! over it and the point it ended at, element by element:
+//! over it and the point it ended at, element by element (the model calls it
+//! only at a point the integrator stepped to, `fmi2CompletedIntegratorStep`,
+//! not at one the importer set):
 //! - `Sliding(s)` and `s·w < 0`: the velocity changed sign, it crossed the
 //!   whole band (an event-locating integrator stops at `s·w = eps` first);
 //! - `BreakAway(s)` and `s·(F + f w/eps) < −f`: it crossed the whole
