@@ -21,7 +21,10 @@
 //! between, so that the right-hand side, the outputs and their directional
 //! derivatives are smooth between events; the six event indicators
 //! ([`hybrid::event_indicators`]) change sign where the frozen modes stop
-//! being the ones the stiction rule would choose. No time events.
+//! being the ones the stiction rule would choose. No time events. At an
+//! event after a step that jumped across a sticking set (an integrator that
+//! does not locate events), the velocity is set to 0 where the element can
+//! stick ([`hybrid::event_update`]: comes to rest under explicit solvers).
 //! `mode_selection = 1` chooses the modes at every evaluation instead (for
 //! tools that evaluate the right-hand side pointwise and never enter event
 //! mode, e.g. CasADi). Traction law 1 (as printed) is refused in Model
@@ -122,6 +125,12 @@ pub struct TrackedVehicle {
     pub modes: Option<Modes>,
     /// Counters of the last do_step (diagnostics; not part of the FMU state).
     pub last_stats: Stats,
+    /// Model Exchange: the current state is one the importer's integrator
+    /// stepped to (fmi2CompletedIntegratorStep since the last
+    /// fmi2SetContinuousStates and the last event update), not one it set:
+    /// only such a point may get the rest projection
+    /// ([`hybrid::event_update`]). Not part of the FMU state.
+    pub stepped: bool,
     derived: Option<Derived>,
     signal_cache: Option<SignalCache>,
     generation: u64,
@@ -258,6 +267,7 @@ impl TrackedVehicle {
             solver_memory: SolverMemory::default(),
             modes: None,
             last_stats: Stats::default(),
+            stepped: false,
             derived: None,
             signal_cache: None,
             generation: 0,
@@ -405,6 +415,7 @@ impl TrackedVehicle {
             if let Some(k) = STATE_VRS.iter().position(|&s| s == vr) {
                 let Value::Real(v) = x else { return Ok(false) };
                 self.state[k] = v;
+                self.stepped = false;
                 return Ok(true);
             }
         }
@@ -700,6 +711,7 @@ impl ModelExchange for TrackedVehicle {
 
     fn set_continuous_states(&mut self, x: &[f64]) -> ModelResult<()> {
         self.state.copy_from_slice(x);
+        self.stepped = false;
         Ok(())
     }
 
@@ -730,12 +742,34 @@ impl ModelExchange for TrackedVehicle {
         x.copy_from_slice(&[1.0, 1.0, 1.0, 0.1, 0.01, 0.1]);
     }
 
-    /// Choose the modes at the current point (one pass suffices: the
-    /// choice does not depend on the modes before, so no event iteration).
+    /// Choose the modes at the current point, after the rest projection of
+    /// a step that jumped across a sticking set ([`hybrid::event_update`]:
+    /// the velocity set to 0, `valuesOfContinuousStatesChanged`). One pass
+    /// suffices: the modes chosen at the new point are final, so no event
+    /// iteration. Only a point the integrator stepped to is projected
+    /// ([`Self::stepped`]): a point the importer set (fmi2SetContinuousStates,
+    /// then event mode: the linearization recipe, CasADi's reference) gets
+    /// the modes chosen there and nothing else. With `mode_selection = 1`
+    /// the frozen modes were not used: nothing to project either.
     fn new_discrete_states(&mut self) -> ModelResult<EventUpdate> {
         let c = self.consts_checked()?;
-        self.modes = Some(hybrid::modes_at(&c, &self.state, self.omega));
-        Ok(EventUpdate::default())
+        let stepped = std::mem::replace(&mut self.stepped, false);
+        let (modes, changed) = match (self.modes, self.options.mode_selection) {
+            (Some(before), ModeSelection::Events) if self.initialized && stepped => {
+                hybrid::event_update(&c, &mut self.state, self.omega, &before)
+            }
+            _ => (hybrid::modes_at(&c, &self.current_state(), self.omega), false),
+        };
+        self.modes = Some(modes);
+        Ok(EventUpdate { values_of_continuous_states_changed: changed, ..EventUpdate::default() })
+    }
+
+    /// fmi2CompletedIntegratorStep / fmi3CompletedIntegratorStep: the current
+    /// state is an integrator's step (the FMU declares the call needed). No
+    /// step events.
+    fn completed_integrator_step(&mut self) -> ModelResult<bool> {
+        self.stepped = true;
+        Ok(false)
     }
 
     fn describe_discrete_state(&self) -> String {
