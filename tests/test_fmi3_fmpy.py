@@ -19,6 +19,7 @@ The largest differences are printed (pytest -s).
 
 import io
 import os
+import re
 import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
@@ -102,11 +103,14 @@ def test_the_fmi3_model_description(fmu3_path):
         # providesDirectionalDerivatives: checked in the XML below.)
         assert itf.providesAdjointDerivatives
     assert md.coSimulation.canHandleVariableCommunicationStepSize and md.coSimulation.hasEventMode
+    # fmpy then calls fmi3CompletedIntegratorStep, which marks the point for the rest projection.
+    assert md.modelExchange.needsCompletedIntegratorStep
     # The attributes as FMI 3.0 spells them, only the flags that are true.
     with zipfile.ZipFile(fmu3_path) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
     flags = {"canGetAndSetFMUState", "canSerializeFMUState", "providesDirectionalDerivatives", "providesAdjointDerivatives"}
-    assert set(root.find("ModelExchange").attrib) == {"modelIdentifier"} | flags
+    assert set(root.find("ModelExchange").attrib) == {"modelIdentifier", "needsCompletedIntegratorStep"} | flags
+    assert root.find("ModelExchange").get("needsCompletedIntegratorStep") == "true"
     assert set(root.find("CoSimulation").attrib) == {"modelIdentifier", "canHandleVariableCommunicationStepSize", "hasEventMode"} | flags
     assert all(root.find(e).get(f) == "true" for e in ("ModelExchange", "CoSimulation") for f in flags)
     v = {x.name: x for x in md.modelVariables}
@@ -128,6 +132,9 @@ def test_the_fmi3_model_description(fmu3_path):
         names = z.namelist()
     assert "binaries/x86_64-linux/TrackedVehicle.so" in names
     assert not [n for n in names if n.startswith("binaries/") and n.split("/")[1] in ("linux64", "win64", "darwin64")]
+
+
+INT32 = {"n_wheels"}
 
 
 def test_the_same_declaration_as_the_fmi2_fmu(fmu3_path, fmu_path):
@@ -152,7 +159,8 @@ def test_the_same_declaration_as_the_fmi2_fmu(fmu3_path, fmu_path):
         for k, w in wording.items():
             desc = desc.replace(k, w)
         assert b.description == desc, a.name
-        kind = {"Real": "Float64", "Boolean": "Boolean"}.get(a.type, "Enumeration")
+        # The declaration's integers are enumerations but for n_wheels (a plain Int32).
+        kind = {"Real": "Float64", "Boolean": "Boolean"}.get(a.type, "Int32" if a.name in INT32 else "Enumeration")
         assert b.type == kind, a.name
     extra = sorted(set(v3) - {v.name for v in m2.modelVariables})
     assert extra == sorted(["time"] + [f"eventIndicator[{k}]" for k in range(1, 7)])
@@ -242,8 +250,29 @@ def fmi_sim_run(exe, path, mode, h, tmp_path, tag):
     return np.genfromtxt(out, delimiter=",", names=True)
 
 
+def fmu_for_fmi_sim(fmu3_path, tmp_path):
+    """A copy of the FMI 3.0 FMU that fmi-sim 0.7.0 reads: its schema crate (fmi-schema 0.8.0,
+    src/fmi3/unit.rs) names the BaseUnit's ampere and kelvin attributes `a` and `k`, where the
+    FMI 3.0 schema has `A` and `K`, and refuses the standard's `A` ("unknown field"; its FMI 2.0
+    schema has `A`). The copy renames the attribute in the XML, nothing else (the instantiation
+    token is the FMU's own, so the binary accepts it)."""
+    with zipfile.ZipFile(fmu3_path) as z:
+        files = {n: z.read(n) for n in z.namelist()}
+    xml = files["modelDescription.xml"].decode()
+    renamed, n = re.subn(r'(<BaseUnit[^>]*) A="', r'\1 a="', xml)
+    assert n == 3, "A, ohm, N.m/A have the ampere (current_L/R, R_a, k_t)"
+    assert ' K="' not in renamed
+    files["modelDescription.xml"] = renamed.encode()
+    copy = tmp_path / "TrackedVehicle_fmi_sim.fmu"
+    with zipfile.ZipFile(copy, "w", zipfile.ZIP_DEFLATED) as z:
+        for n, b in files.items():
+            z.writestr(n, b)
+    return str(copy)
+
+
 def test_fmi_sim_runs_the_fmi3_fmu_like_the_fmi2_one(fmu3_path, fmu_path, tmp_path):
     exe = fmi_sim()
+    fmu3_path = fmu_for_fmi_sim(fmu3_path, tmp_path)
     final = {}
     for mode, h in [("co-simulation", 0.01), ("model-exchange", 1e-3)]:
         a = fmi_sim_run(exe, fmu_path, mode, h, tmp_path, f"fmi2-{mode}")

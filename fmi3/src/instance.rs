@@ -1143,8 +1143,10 @@ impl<M: ModelExchange> Instance<M> {
         })
     }
 
-    /// fmi3CompletedIntegratorStep (needsCompletedIntegratorStep is false;
-    /// accepted all the same).
+    /// fmi3CompletedIntegratorStep (needsCompletedIntegratorStep="true"):
+    /// passed to `ModelExchange::completed_integrator_step`, as the FMI 2.0
+    /// layer passes fmi2CompletedIntegratorStep (the model marks the point as
+    /// an integrator's step).
     pub fn completed_integrator_step(&mut self, enter_event_mode: &mut fmi3Boolean, terminate: &mut fmi3Boolean) -> fmi3Status {
         self.api("fmi3CompletedIntegratorStep", mask::COMPLETED_INTEGRATOR_STEP, |i| {
             i.require(Interface::ModelExchange, "fmi3CompletedIntegratorStep")?;

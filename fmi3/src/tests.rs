@@ -486,6 +486,7 @@ mod xml {
             "<EventIndicator valueReference=\"1000001\"/>",
             "providesAdjointDerivatives=\"true\"",
             "hasEventMode=\"true\"",
+            "providesAdjointDerivatives=\"true\" needsCompletedIntegratorStep=\"true\"/>",
         ] {
             assert!(x.contains(s), "{s} missing in\n{x}");
         }

@@ -23,7 +23,8 @@
 //!   rest are the schema's defaults, false): canGetAndSetFMUState,
 //!   canSerializeFMUState, providesDirectionalDerivatives,
 //!   providesAdjointDerivatives; Co-Simulation also
-//!   canHandleVariableCommunicationStepSize and hasEventMode.
+//!   canHandleVariableCommunicationStepSize and hasEventMode; Model Exchange
+//!   also needsCompletedIntegratorStep.
 //!
 //! The instantiation token is a UUID v5 of the XML rendered with a
 //! placeholder token (as the FMI 2.0 GUID is of its XML). The output is
@@ -121,6 +122,13 @@ struct Interface<'a> {
     provides_directional_derivatives: bool,
     #[serde(rename = "@providesAdjointDerivatives", skip_serializing_if = "is_false")]
     provides_adjoint_derivatives: bool,
+    /// Model Exchange: the layer passes fmi3CompletedIntegratorStep to
+    /// `ModelExchange::completed_integrator_step`, which tells a model a point its
+    /// importer's integrator stepped to from one the importer set (the
+    /// TrackedVehicle's rest projection needs that; FMI 2.0:
+    /// completedIntegratorStepNotNeeded="false").
+    #[serde(rename = "@needsCompletedIntegratorStep", skip_serializing_if = "is_false")]
+    needs_completed_integrator_step: bool,
     #[serde(rename = "@canHandleVariableCommunicationStepSize", skip_serializing_if = "is_false")]
     can_handle_variable_communication_step_size: bool,
     #[serde(rename = "@hasEventMode", skip_serializing_if = "is_false")]
@@ -392,6 +400,7 @@ impl ModelDescription {
             can_serialize_fmu_state: true,
             provides_directional_derivatives: ddr,
             provides_adjoint_derivatives: ddr,
+            needs_completed_integrator_step: !cs,
             can_handle_variable_communication_step_size: cs,
             has_event_mode: cs,
         };

@@ -100,12 +100,15 @@ fn co_simulation_with_event_mode_gives_the_same_run() {
 
 /// An explicit-Euler Model Exchange loop with state events, as a simple
 /// importer runs it; `z_sign` changes of the event indicators trigger event
-/// mode. The same loop on the model's own trait methods.
-fn me_euler_fmi3(wl: f64, wr: f64, h: f64, n: usize) -> (Vec<u64>, usize) {
+/// mode; the states are read again when the event update says it changed
+/// them (the rest projection after fmi3CompletedIntegratorStep, as in FMI
+/// 2.0). The same loop on the model's own trait methods. Returns the states'
+/// bits, the number of events and of events that changed the states.
+fn me_euler_fmi3(wl: f64, wr: f64, h: f64, n: usize) -> (Vec<u64>, usize, usize) {
     let mut inst = Instance::new(Kind::Me, false);
     inst.init(0.0, None);
     let (mut x, mut dx, mut z, mut z0) = ([0.0; 6], [0.0; 6], [0.0; 6], [0.0; 6]);
-    let mut events = 0;
+    let (mut events, mut resets) = (0, 0);
     let mut bits = Vec::new();
     unsafe {
         assert_eq!(inst.set(vr::OMEGA_L, wl), OK);
@@ -131,7 +134,12 @@ fn me_euler_fmi3(wl: f64, wr: f64, h: f64, n: usize) -> (Vec<u64>, usize) {
                 events += 1;
                 assert_eq!(fmi3EnterEventMode(inst.i), OK);
                 assert_eq!(fmi3UpdateDiscreteStates(inst.i, &mut f[0], &mut f[1], &mut f[2], &mut f[3], &mut f[4], &mut next), OK);
+                let changed = std::mem::replace(&mut f[3], false);
                 assert_eq!(f, [false; 5]);
+                if changed {
+                    resets += 1;
+                    assert_eq!(fmi3GetContinuousStates(inst.i, x.as_mut_ptr(), 6), OK);
+                }
                 assert_eq!(fmi3EnterContinuousTimeMode(inst.i), OK);
                 assert_eq!(fmi3GetEventIndicators(inst.i, z.as_mut_ptr(), 6), OK);
             }
@@ -139,10 +147,10 @@ fn me_euler_fmi3(wl: f64, wr: f64, h: f64, n: usize) -> (Vec<u64>, usize) {
             bits.extend(x.iter().map(|v| v.to_bits()));
         }
     }
-    (bits, events)
+    (bits, events, resets)
 }
 
-fn me_euler_model(wl: f64, wr: f64, h: f64, n: usize) -> (Vec<u64>, usize) {
+fn me_euler_model(wl: f64, wr: f64, h: f64, n: usize) -> (Vec<u64>, usize, usize) {
     let mut m = TrackedVehicle::new();
     m.setup_experiment(0.0, None, None);
     m.exit_initialization().unwrap();
@@ -153,7 +161,7 @@ fn me_euler_model(wl: f64, wr: f64, h: f64, n: usize) -> (Vec<u64>, usize) {
     let (mut x, mut dx, mut z, mut z0) = ([0.0; 6], [0.0; 6], [0.0; 6], [0.0; 6]);
     m.continuous_states(&mut x);
     m.event_indicators(&mut z0).unwrap();
-    let (mut bits, mut events) = (Vec::new(), 0);
+    let (mut bits, mut events, mut resets) = (Vec::new(), 0, 0);
     for k in 0..n {
         m.derivatives(&mut dx).unwrap();
         for j in 0..6 {
@@ -161,28 +169,38 @@ fn me_euler_model(wl: f64, wr: f64, h: f64, n: usize) -> (Vec<u64>, usize) {
         }
         m.set_time((k + 1) as f64 * h);
         m.set_continuous_states(&x).unwrap();
+        assert!(!m.completed_integrator_step().unwrap());
         m.event_indicators(&mut z).unwrap();
         if z.iter().zip(&z0).any(|(a, b)| (*a > 0.0) != (*b > 0.0)) {
             events += 1;
-            m.new_discrete_states().unwrap();
+            if m.new_discrete_states().unwrap().values_of_continuous_states_changed {
+                resets += 1;
+                m.continuous_states(&mut x);
+            }
             m.event_indicators(&mut z).unwrap();
         }
         z0 = z;
         bits.extend(x.iter().map(|v| v.to_bits()));
     }
-    (bits, events)
+    (bits, events, resets)
 }
 
 #[test]
 fn model_exchange_equals_the_model_bitwise_with_its_events() {
     // A stop from V0 (stiction events) and a turn.
     for (wl, wr) in [(0.0, 0.0), (4.0, 2.0)] {
-        let (a, ea) = me_euler_fmi3(wl, wr, 1e-3, 3000);
-        let (b, eb) = me_euler_model(wl, wr, 1e-3, 3000);
-        assert_eq!(ea, eb);
+        let (a, ea, ra) = me_euler_fmi3(wl, wr, 1e-3, 3000);
+        let (b, eb, rb) = me_euler_model(wl, wr, 1e-3, 3000);
+        assert_eq!((ea, ra), (eb, rb));
         assert_eq!(a, b, "omega = {wl}/{wr}");
         if wl == 0.0 {
             assert!(ea > 0, "the stop from V0 has stiction events");
+            // fmi3CompletedIntegratorStep marked the step: the rest projection, once, and
+            // the vehicle at rest (vx = 0 exactly) at the end.
+            assert_eq!(ra, 1, "one rest projection");
+            assert_eq!(f64::from_bits(a[a.len() - 3]), 0.0, "vx at rest");
+        } else {
+            assert_eq!(ra, 0, "a driven turn is not projected");
         }
     }
 }

@@ -500,7 +500,17 @@ impl Runner {
                 let mut next = 0.0;
                 let s = unsafe { fmi3UpdateDiscreteStates(i, &mut f[0], &mut f[1], &mut f[2], &mut f[3], &mut f[4], &mut next) };
                 if self.outcome(s, any_if(self.extreme, Pass), self.legal(&[Event]), "fmi3UpdateDiscreteStates")? {
+                    // The only state change at an event: the rest projection
+                    // (hybrid::event_update, Model Exchange after
+                    // fmi3CompletedIntegratorStep) sets velocities to exactly 0.
+                    let changed = std::mem::replace(&mut f[3], false);
                     prop_assert_eq!(f, [false; 5]);
+                    if changed {
+                        prop_assert!(self.me(), "states changed in Co-Simulation's Event Mode");
+                        let mut x = [0.0; 6];
+                        prop_assert_eq!(unsafe { fmi3GetContinuousStates(i, x.as_mut_ptr(), 6) }, OK);
+                        prop_assert!(x[3..].contains(&0.0), "states changed but no velocity at rest: {:?}", x);
+                    }
                 }
             }
             Op::EnterCtm => {
