@@ -60,8 +60,8 @@ fmu: $(FMU) $(FEEDTHROUGH)
 $(FMU): $(RUST_SOURCES) $(FMU_PLATFORMS)
 	@echo "fmu: building $(FMU) for $$(cat $(FMU_PLATFORMS))"
 	@if grep -qw win64 $(FMU_PLATFORMS); then \
-	  tools/win64/build-dll.sh && $(PACKAGE_FMU) --out $(FMU) --binary win64=$(WIN64_DLL); \
-	else $(PACKAGE_FMU) --out $(FMU); fi
+	  tools/win64/build-dll.sh && $(PACKAGE_FMU) --references --out $(FMU) --binary win64=$(WIN64_DLL); \
+	else $(PACKAGE_FMU) --references --out $(FMU); fi
 $(FMU_PLATFORMS):
 	@mkdir -p $(@D) && echo linux64 > $@
 
