@@ -195,15 +195,22 @@ def test_logs_that_do_not_overlap_in_time(tmp_path, capsys, fmu):
     refused(capsys, tmp_path, p.parent, fmu, "imu.csv:2:1:", "does not overlap the inputs", "100 to 111.846 s")
 
 
-def test_time_in_ms_declared_as_s_is_a_warning(pose_experiment, tmp_path, capsys, fmu):
+def test_time_in_ms_declared_as_s_is_refused_unless_slow_sampling(pose_experiment, tmp_path, capsys, fmu):
+    """issue 20: milliseconds declared as seconds were accepted with a warning (exit 0): now
+    exit 2 naming the file, line and column, unless the file says it is sampled that slowly."""
     p = pose_experiment()
     lines = (p.parent / "run.csv").read_text().splitlines()
     (p.parent / "run.csv").write_text("\n".join(
         [lines[0]] + [",".join([f"{float(r.split(',')[0]) * 1000:g}"] + r.split(",")[1:]) for r in lines[1:]]) + "\n")
+    refused(capsys, tmp_path, p.parent, fmu, "run.csv:2:1: time column 't' (unit 's') steps by 50 s",
+            "declare the unit 'ms'", "files.run.slow_sampling = true")
+    edit(p, lambda m: m["files"]["run"].update(slow_sampling=True))
     _, err = accepted(capsys, tmp_path, p.parent, fmu)
-    assert "run.csv:2:1: warning: time column 't' (unit 's') steps by 50 s" in err and "declare the unit 'ms'" in err
+    assert "run.csv:2:1: warning: time column 't' (unit 's') steps by 50 s" in err
     s = json.loads((tmp_path / "ok" / "summary.json").read_text())
     assert any("steps by 50 s" in w for w in s["experiments"][0]["warnings"])
+    edit(p, lambda m: m["files"]["run"].update(slow_sampling="yes"))
+    refused(capsys, tmp_path, p.parent, fmu, "slow_sampling", "must be true or false")
 
 
 # --------------------------------------------------------------------------- the reconstruction section

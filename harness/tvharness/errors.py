@@ -5,7 +5,9 @@ is an :class:`InputError`: the CLI prints its message and exits with
 :data:`EXIT_BAD_INPUT` (2), never a traceback.  A problem in an input file is an
 :class:`ExperimentError`, whose message starts with ``file:line:column:`` (1-based; 0
 when not applicable) so that editors and CI logs can jump to it.  An output folder
-the command may not write or replace is an :class:`OutputError`.
+the command may not write or replace is an :class:`OutputError`. An FMU that is not usable
+here (no binary for this platform: ``tvharness.fmu.BadFmuError``) or that refuses to be
+instantiated (:class:`FmuRefusedError`) is an input too.
 
 Exit codes (the same for every command):
 
@@ -73,3 +75,9 @@ class FmuError(RuntimeError):
         at = f" {where}" if where else ""
         said = "; the FMU logged: " + " | ".join(self.log) if self.log else "; the FMU logged nothing"
         super().__init__(f"{function}{at} {st}{said}")
+
+
+class FmuRefusedError(FmuError, InputError):
+    """``fmi2Instantiate`` refused the FMU given (another GUID, its
+    ``resources/start_values.toml`` edited or out of range, ...): a problem of the input
+    FMU, exit 2 with the FMU's own message."""

@@ -19,21 +19,18 @@ fmu=...)``), before anything runs or is written.
 """
 from __future__ import annotations
 
-import csv
 import difflib
 import errno
-import io
-import json
 import math
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import textio
 from .errors import ExperimentError
 from .fmu.variables import Variable, parameters
 from .refmodel import PAPER_PARAMETERS
@@ -64,7 +61,7 @@ KEYS = {
     "": ("format", "name", "manoeuvre", "description", "vehicle", "provenance", "files", "inputs", "pose",
          "imu", "currents", "truth", "trajectory", "reconstruction", "acceptance", "paper_reference"),
     "vehicle": ("name", "parameters"),
-    "file": ("path", "units", "time_offset", "time_map"),
+    "file": ("path", "units", "time_offset", "time_map", "slow_sampling"),
     "inputs": ("file", "time", "left", "right", "source", "interpolation"),
     "pose": ("file", "time", "X", "Y", "psi"),
     "truth": ("file", "time", "X", "Y", "psi"),
@@ -81,10 +78,14 @@ UNKNOWN_KEYS = ("error", "warn")
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
 _NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
 
-#: a log whose median time step is at least this long (s) over at least
-#: MS_AS_S_ROWS rows is suspicious: vehicle logs are sampled faster
+#: a log whose median time step is at least this long (s) over at least MS_AS_S_ROWS rows
+#: is refused (milliseconds declared as seconds?) unless ``files.<id>.slow_sampling = true``
+#: says it really is sampled that slowly: vehicle logs are sampled faster
 MS_AS_S_STEP = 1.0
 MS_AS_S_ROWS = 20
+#: the fewest IMU samples a low-pass filtered reconstruction takes (a 2nd-order zero-phase
+#: Butterworth filter pads 9 samples on each side)
+MIN_LOWPASS_SAMPLES = 10
 #: a measurement log that goes on this long past the last input row gets a warning
 PAST_INPUTS_S = 1.0
 #: the largest gyro bias that can be declared (rad/s): 2000 deg/s, the widest MEMS gyro range
@@ -102,26 +103,12 @@ def file_stem(name: str) -> str:
 # --------------------------------------------------------------------------- reading files
 def _read_bytes(path: Path, reported: Path | None = None, what: str = "file") -> bytes:
     """The bytes of ``path``; an ExperimentError naming ``reported`` (default: path) otherwise."""
-    where = reported or path
-    try:
-        return Path(path).read_bytes()
-    except OSError as e:
-        why = {errno.ELOOP: "a symbolic link loop", errno.ENOENT: "not found",
-               errno.EISDIR: "a folder, not a file", errno.EACCES: "permission denied"}.get(
-            e.errno, e.strerror or str(e))
-        raise ExperimentError(where, 0, 0, f"cannot read the {what} {path}: {why}") from None
+    return textio.read_bytes(path, what, reported)
 
 
 def _decode(path: Path, raw: bytes) -> str:
     """UTF-8 text (a BOM is allowed); an undecodable byte is an error at its line:column."""
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        start = e.start
-        line = raw.count(b"\n", 0, start) + 1
-        col = start - (raw.rfind(b"\n", 0, start) + 1) + 1
-        raise ExperimentError(path, line, col, f"not UTF-8 text: byte 0x{raw[start]:02x} cannot be decoded "
-                                               "(save the file as UTF-8)") from None
+    return textio.decode(path, raw)
 
 
 # --------------------------------------------------------------------------- CSV
@@ -150,12 +137,9 @@ def read_csv(path: Path, units: dict[str, str], time_column: str | None = None,
     if not path.is_file():
         raise ExperimentError(meta_path or path, 1, 0, f"data file not found: {path}")
     text = _decode(path, _read_bytes(path, meta_path, "data file"))
-    try:
-        rows = list(csv.reader(io.StringIO(text, newline="")))
-    except csv.Error as e:
-        raise ExperimentError(path, 0, 0, f"not a CSV file: {e}") from None
-    while rows and not any(c.strip() for c in rows[-1]):
-        rows.pop()
+    numbered = textio.csv_rows(path, text)
+    lines = [ln for ln, _ in numbered]
+    rows = [r for _, r in numbered]
     if not rows or not any(c.strip() for c in rows[0]):
         raise ExperimentError(path, 1, 1, "empty file (no header line)")
     header = [c.strip() for c in rows[0]]
@@ -178,7 +162,7 @@ def read_csv(path: Path, units: dict[str, str], time_column: str | None = None,
     n = len(rows) - 1
     cols = np.empty((len(header), n))
     for i, row in enumerate(rows[1:]):
-        line = i + 2
+        line = lines[i + 1]
         if len(row) != len(header):
             raise ExperimentError(path, line, min(len(row), len(header)) + 1,
                                   f"row has {len(row)} fields, header has {len(header)}")
@@ -206,9 +190,9 @@ def read_csv(path: Path, units: dict[str, str], time_column: str | None = None,
         if bad.size:
             k = int(bad[0])
             kind = "duplicate time" if d[k] == 0 else "non-monotonic time"
-            raise ExperimentError(path, k + 3, j + 1,
+            raise ExperimentError(path, lines[k + 2], j + 1,
                                   f"{kind}: {rows[k + 2][j].strip()} after {rows[k + 1][j].strip()} "
-                                  f"on line {k + 2}", time_column)
+                                  f"on line {lines[k + 1]}", time_column)
     return Table(path, header, data, dict(units))
 
 
@@ -372,49 +356,13 @@ def _in(where: str) -> str:
     return f" in '{where}'" if where else ""
 
 
-class _DuplicateKey(Exception):
-    def __init__(self, key):
-        self.key = key
-
-
-def _no_duplicates(pairs):
-    d = {}
-    for k, v in pairs:
-        if k in d:
-            raise _DuplicateKey(k)
-        d[k] = v
-    return d
-
-
 def read_metadata(path: Path) -> tuple[dict, str]:
+    """``(data, text)`` of a metadata file (JSON or TOML by its suffix; see
+    :func:`tvharness.textio.parse_document`: duplicate keys, nesting, an object at the top)."""
     path = Path(path)
     text = _decode(path, _read_bytes(path, what="metadata file"))
-    if not text.strip():
-        raise ExperimentError(path, 1, 1, "empty file")
-    if path.suffix.lower() == ".toml":
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            m = re.search(r"line (\d+), column (\d+)", str(e))
-            ln, col = (int(m.group(1)), int(m.group(2))) if m else (1, 0)
-            raise ExperimentError(path, ln, col, f"invalid TOML: {e}") from None
-    else:
-        try:
-            data = json.loads(text, object_pairs_hook=_no_duplicates)
-        except json.JSONDecodeError as e:
-            raise ExperimentError(path, e.lineno, e.colno, f"invalid JSON: {e.msg}") from None
-        except _DuplicateKey as e:
-            hits = [m.start() for m in re.finditer(r'"' + re.escape(str(e.key)) + r'"\s*:', text)]
-            pos = hits[1] if len(hits) > 1 else (hits[0] if hits else 0)
-            line = text.count("\n", 0, pos) + 1
-            col = pos - (text.rfind("\n", 0, pos) + 1) + 1
-            raise ExperimentError(path, line, col, f"duplicate key '{e.key}' (JSON keeps only the last "
-                                                   "one; say it once)") from None
-        except RecursionError:
-            raise ExperimentError(path, 1, 1, "invalid JSON: nested too deeply") from None
-    if not isinstance(data, dict):
-        raise ExperimentError(path, 1, 1, "metadata must be an object")
-    return data, text
+    kind = "toml" if path.suffix.lower() == ".toml" else "json"
+    return textio.parse_document(path, text, kind, "metadata"), text
 
 
 def is_experiment_file(path: Path) -> bool:
@@ -440,10 +388,10 @@ def _why_skipped(q: Path) -> str | None:
     if not raw.strip():
         return "an empty file"
     try:
-        data = tomllib.loads(raw.decode()) if q.suffix.lower() == ".toml" else json.loads(raw)
-    except (ValueError, UnicodeDecodeError):
+        data = textio.parse_document(q, textio.decode(q, raw))
+    except ExperimentError:
         return "not a tvharness-experiment file (and not valid JSON/TOML either)"
-    fmt = data.get("format") if isinstance(data, dict) else None
+    fmt = data.get("format")
     if fmt is not None:
         return f"its 'format' is {fmt!r}, not '{FORMAT}'"
     return f"not a tvharness-experiment file (no \"format\": \"{FORMAT}\")"
@@ -706,7 +654,7 @@ class _Loader:
         if "time_map" in fm and tcol in tab.header:
             self.apply_time_map(fid, fm["time_map"], tab, tcol, fpath)
         if tcol in tab.header:
-            _time_warnings(M, tab, tcol)
+            _check_time_step(M, fid, fm, tab, tcol)
         return tab
 
     def apply_time_map(self, fid: str, knots, tab: Table, tcol: str, fpath: Path) -> None:
@@ -877,20 +825,29 @@ def _why_missing(p: Path) -> str:
     return "is not a file"
 
 
-def _time_warnings(M: _Meta, tab: Table, tcol: str):
-    """A log whose time steps are implausibly long for a vehicle: probably ms declared as s."""
+def _check_time_step(M: _Meta, fid: str, fm: dict, tab: Table, tcol: str):
+    """A log whose time steps are implausibly long for a vehicle (probably milliseconds
+    declared as seconds: a 20-s log would simulate 20 000 s) is refused, unless the file
+    says ``slow_sampling = true`` (then it is a warning)."""
+    slow = M.get(fm, "slow_sampling", bool, False, where=fid)
     t = tab.data[tcol]
     if len(t) < MS_AS_S_ROWS:
         return
     dt = float(np.median(np.diff(t)))
-    if dt >= MS_AS_S_STEP:
-        unit = tab.units[tcol]
-        smaller = {"s": "ms", "ms": "us"}.get(unit.strip())
-        hint = f"; if the stamps are {'milliseconds' if smaller == 'ms' else 'microseconds'}, declare the " \
-               f"unit '{smaller}'" if smaller else ""
-        M.warnings.append(
-            f"{tab.path}:2:{tab.header.index(tcol) + 1}: warning: time column '{tcol}' (unit '{unit}') steps by "
-            f"{dt:g} s (median) over {len(t)} rows, {t[-1] - t[0]:g} s in all: slow for a vehicle log{hint}")
+    if dt < MS_AS_S_STEP:
+        return
+    unit = tab.units[tcol]
+    smaller = {"s": "ms", "ms": "us"}.get(unit.strip())
+    hint = (f"if the stamps are {'milliseconds' if smaller == 'ms' else 'microseconds'}, declare the unit "
+            f"'{smaller}'; " if smaller else "")
+    what = (f"time column '{tcol}' (unit '{unit}') steps by {dt:g} s (median) over {len(t)} rows, "
+            f"{t[-1] - t[0]:g} s in all: slow for a vehicle log")
+    col = tab.header.index(tcol) + 1
+    if slow:
+        M.warnings.append(f"{tab.path}:2:{col}: warning: {what} (files.{fid}.slow_sampling = true)")
+        return
+    raise ExperimentError(tab.path, 2, col, f"{what}; {hint}if the log really is sampled this slowly, say so "
+                                            f"in the metadata: files.{fid}.slow_sampling = true")
 
 
 def _check_overlap(M: _Meta, section: str, sig: Signals, inputs: Signals):
@@ -955,8 +912,9 @@ def _reconstruction(M: _Meta, data: dict, imu: Signals | None, trajectory: str) 
         if not _number(lowpass) or lowpass <= 0:
             raise M.err("lowpass_hz", f"reconstruction.lowpass_hz must be a positive number (Hz) or absent, "
                                       f"got {_describe(lowpass)}", S)
-        if len(t) < 2:
-            raise M.err("lowpass_hz", "reconstruction.lowpass_hz needs an IMU log of at least 2 samples", S)
+        if len(t) < MIN_LOWPASS_SAMPLES:
+            raise M.err("lowpass_hz", f"reconstruction.lowpass_hz needs an IMU log of at least {MIN_LOWPASS_SAMPLES} "
+                                      f"samples (a zero-phase 2nd-order filter); {imu.file.name} has {len(t)}", S)
         nyquist = 0.5 / float(np.median(np.diff(t)))
         if lowpass >= nyquist:
             raise M.err("lowpass_hz", f"reconstruction.lowpass_hz = {lowpass:g} Hz is at or above the IMU's "

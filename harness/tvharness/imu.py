@@ -101,6 +101,9 @@ def _lowpass(t, x, fc):
         raise ValueError(f"low-pass cut-off {fc:g} Hz must be above 0 and below the Nyquist frequency "
                          f"{fs / 2:.4g} Hz (half the {fs:.4g} Hz median sample rate)")
     tu = np.arange(t[0], t[-1] + dt / 2, dt)
+    if len(tu) < 10:  # sosfiltfilt pads 3 x 3 samples on each side of a 2nd-order filter
+        raise ValueError(f"the IMU log is too short for the {fc:g}-Hz low-pass filter ({len(tu)} samples on its "
+                         "grid; at least 10)")
     xu = np.interp(tu, t, x)
     sos = butter(2, fc / (fs / 2), output="sos")
     return np.interp(t, tu, sosfiltfilt(sos, xu))

@@ -4,16 +4,18 @@
 of the same command (marked by the file :data:`MARKER`), never an input or a folder
 holding one, never the current folder. :func:`write_folder` writes a command's output
 into a temporary folder next to it and moves it into place only when all of it has been
-written, so a failure never leaves a partial output over a good one.
+written, so a failure never leaves a partial output over a good one; the temporary folders
+are this process's scratch (:mod:`tvharness.scratch`): those of a killed run are removed by
+the next run that writes into the same folder.
 """
 from __future__ import annotations
 
 import json
 import os
 import shutil
-import tempfile
 from pathlib import Path
 
+from . import scratch, textio
 from .errors import OutputError
 
 #: the file that marks a folder as a command's own output (JSON: format, command, files)
@@ -53,6 +55,22 @@ def _legacy_marker(folder: Path) -> dict | None:
     return {"format": MARKER_FORMAT, "command": None, "files": files}
 
 
+def check_parent(out, what: str = "--out") -> Path:
+    """The resolved ``out`` when every existing folder above it is a folder (it can be made
+    there); else :class:`OutputError` naming the file in the way."""
+    res = _resolve(out, what)
+    for p in res.parents:
+        try:
+            if p.exists():
+                if not p.is_dir():
+                    raise OutputError(f"{what} {out}: {p} is a file, not a folder: nothing can be written "
+                                      "below it")
+                break
+        except OSError as e:
+            raise OutputError(f"{what} {out}: cannot check {p} ({e.strerror or e})") from None
+    return res
+
+
 def check_out(out, command: str, inputs=()) -> Path:
     """The resolved ``out`` if ``command`` may (re)place it; else :class:`OutputError`.
 
@@ -64,7 +82,7 @@ def check_out(out, command: str, inputs=()) -> Path:
     """
     if not str(out).strip():
         raise OutputError("--out is empty: give the report folder, e.g. --out out/report")
-    res = _resolve(out)
+    res = check_parent(out)
     cwd = _resolve(Path.cwd(), "the current folder")
     if res == cwd or res in cwd.parents:
         raise OutputError(f"--out {out}: is the current folder{'' if res == cwd else ' or one of its parents'}, "
@@ -118,10 +136,9 @@ def write_folder(out, command: str, fill, inputs=()) -> Path:
     res = check_out(out, command, inputs)
     try:
         res.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{res.name}.tmp-", dir=res.parent))
-        umask = os.umask(0o022)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # a folder like any other, not mkdtemp's 0700
+        scratch.clean_siblings(res.parent, res.name)  # what a killed run left
+        tmp = scratch.sibling(res, "tmp")
+        tmp.mkdir()
     except OSError as e:
         raise OutputError(f"--out {out}: cannot create the report folder in {res.parent}: "
                           f"{e.strerror or e}") from None
@@ -129,11 +146,10 @@ def write_folder(out, command: str, fill, inputs=()) -> Path:
     try:
         fill(tmp)
         files = sorted(q.name for q in tmp.iterdir())
-        (tmp / MARKER).write_text(json.dumps({"format": MARKER_FORMAT, "command": command, "files": files},
-                                             indent=1) + "\n")
+        textio.write_json(tmp / MARKER, {"format": MARKER_FORMAT, "command": command, "files": files})
         check_out(out, command, inputs)  # again: something may have appeared meanwhile
         if res.exists():
-            old = res.parent / f".{res.name}.old-{os.getpid()}"
+            old = scratch.sibling(res, "old")
             os.replace(res, old)
         try:
             os.replace(tmp, res)

@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import FmuError, InputError
 from ..fmu import BadFmuError, CaseTimeout, FmuRunner, describe, plan
 from ..sweep.execute import DaskPool, LocalPool, connect, file_sha
-from ..sweep.scratch import Scratch
+from ..scratch import Scratch
 
 
 @dataclass
@@ -118,7 +118,7 @@ class Evaluator:
             # this process's own instance: checks the FMU now, runs the tasks with workers=0
             self._runner = self.job.make_runner(self.fmu, unzip, True, description)
         except BaseException:
-            self.close()
+            self.close_all()  # the scratch folder too: a refused calibration leaves nothing
             raise
 
     def run(self, tasks) -> list:

@@ -9,14 +9,17 @@ parses arguments or prints (``harness/tests/test_house_rules.py``).
 
 :func:`main` is the one place where errors become exit codes (see
 :mod:`tvharness.errors`): an :class:`~tvharness.errors.InputError` (a bad file, value,
-option or environment) is its message and exit 2; Ctrl-C is exit 130; anything else is
-a bug in tvharness, reported as one (where to report it, and the traceback) with
+option or environment) is its message and exit 2; Ctrl-C is exit 130, SIGTERM exit 143
+(both unwind: every temporary file and folder is removed on the way out); anything else
+is a bug in tvharness, reported as one (where to report it, and the traceback) with
 exit 3.  A subcommand returns 0 or 1 (1: a gated experiment over its threshold).
 """
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import traceback
 
 from ..errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, InputError
@@ -43,7 +46,26 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM: unwind like Ctrl-C (the ``finally`` blocks remove what the command made)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None) -> int:
+    old = None
+    if threading.current_thread() is threading.main_thread():
+        old = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _main(argv)
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+
+
+def _main(argv) -> int:
     try:
         parser = build_parser()
         try:
@@ -60,6 +82,9 @@ def main(argv=None) -> int:
                   "the pinned requirements (make venv, or pip install -r requirements.txt)", file=sys.stderr)
             return EXIT_BAD_INPUT
         return _internal(e)
+    except Terminated:
+        print("terminated (SIGTERM)", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

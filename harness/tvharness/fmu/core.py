@@ -6,9 +6,9 @@ share all of it.
 from __future__ import annotations
 
 import ctypes
-import shutil
-import tempfile
 from pathlib import Path
+
+from .. import scratch
 
 from .variables import BadFmuError, Description, describe
 
@@ -128,8 +128,8 @@ class FmuFile:
         if not self._extracted:
             from fmpy import extract
 
-            if self._unzip is None:
-                self._unzip = tempfile.mkdtemp(prefix="tvharness-fmu-")
+            if self._unzip is None:  # this process's scratch space: a kill -9 leaves it to the next run
+                self._unzip = str(scratch.folder("fmu"))
             extract(str(self.path), unzipdir=self._unzip)
             self._extracted = True
         return self._unzip
@@ -150,6 +150,9 @@ class FmuFile:
 
             cls = FMU2Slave if interface == "cs" else FMU2Model
             unzip = self.unzip_dir
+            missing = self.missing_binary(unzip, mid)
+            if missing:
+                raise BadFmuError(f"{self.path}: cannot load its binary ({missing})")
             try:
                 loader = cls(guid=self.guid, unzipDirectory=unzip, modelIdentifier=mid, instanceName="tvharness")
             except Exception as e:  # noqa: BLE001 - no binary for this platform, missing symbols
@@ -157,12 +160,28 @@ class FmuFile:
             lib = self._libraries[mid] = Library(loader)
         return lib
 
+    @staticmethod
+    def missing_binary(unzip: str, mid: str) -> str:
+        """Why the extracted FMU has no binary for this platform ("" when it has one): which
+        file is missing and the platforms it has."""
+        from fmpy import platform, sharedLibraryExtension
+
+        rel = f"binaries/{platform}/{mid}{sharedLibraryExtension}"
+        if Path(unzip, rel).is_file():
+            return ""
+        try:
+            have = sorted(p.name for p in Path(unzip, "binaries").iterdir() if p.is_dir())
+        except OSError:
+            have = []
+        return (f"it has no binary for this platform, {platform}: no {rel} in the archive; its binaries: "
+                f"{', '.join(have) or 'none'}")
+
     def close(self) -> None:
         for lib in self._libraries.values():
             lib.close()
         self._libraries.clear()
         if self._own_unzip and self._unzip is not None:
-            shutil.rmtree(self._unzip, ignore_errors=True)
+            scratch.remove(self._unzip)
             self._unzip = None
             self._extracted = False
 

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import FmuError
+from ..errors import FmuError, FmuRefusedError
 from .core import FATAL, WARNING, FmuFile
 from .logs import LogSink
 from .plan import Plan, plan
@@ -119,7 +119,7 @@ class FmuRunner:
         c = self._fn["fmi2Instantiate"](self._name.encode(), 1, self.md.guid.encode(), self.file.resource_uri(),
                                         ctypes.addressof(self.sink.callbacks), 0, 0)
         if not c:
-            raise FmuError("fmi2Instantiate", None, self._texts())
+            raise FmuRefusedError("fmi2Instantiate", None, self._texts(), f"({self.fmu_path.name})")
         self.component = c
         if self._log_cats is not None:
             self._fn["fmi2SetDebugLogging"](c, 1, len(self._log_cats), self._log_cats)

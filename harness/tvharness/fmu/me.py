@@ -22,7 +22,7 @@ import ctypes
 
 import numpy as np
 
-from ..errors import FmuError, InputError
+from ..errors import FmuError, FmuRefusedError, InputError
 from .core import MODEL_EXCHANGE, WARNING, FmuFile
 from .logs import LogSink
 from .variables import BadFmuError, check_fmu
@@ -153,7 +153,7 @@ class MeModel:
         c = f["fmi2Instantiate"](self._name.encode(), 0, self.md.guid.encode(), self.file.resource_uri(),
                                  ctypes.addressof(self.sink.callbacks), 0, 0)
         if not c:
-            raise FmuError("fmi2Instantiate", None, self._texts(), "(Model Exchange)")
+            raise FmuRefusedError("fmi2Instantiate", None, self._texts(), f"(Model Exchange, {self.fmu_path.name})")
         self.component = c
         if self._log_cats is not None:
             f["fmi2SetDebugLogging"](c, 1, len(self._log_cats), self._log_cats)

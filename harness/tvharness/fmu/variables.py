@@ -144,8 +144,9 @@ class Description:
         return self
 
 
-class BadFmuError(ValueError):
-    """The file is not a usable FMU (missing, not a zip, no co-simulation, wrong variables)."""
+class BadFmuError(InputError, ValueError):
+    """The file is not a usable FMU (missing, not a zip, no co-simulation, no binary for this
+    platform, wrong variables): a bad input (exit 2)."""
 
 
 @lru_cache(maxsize=16)

@@ -17,8 +17,8 @@ The package has three parts:
   a Dask cluster;
 - :mod:`.results` -- the CSV/Parquet rows and resume bookkeeping;
 
-plus :mod:`.scratch` (sweep-owned temporary folders, cleaned by the next run even after
-a ``kill -9``). The command ``tvharness sweep`` is :mod:`tvharness.commands.sweep`.
+and the harness's :mod:`tvharness.scratch` (temporary folders owned by a live process,
+cleaned by the next run even after a ``kill -9``). The command ``tvharness sweep`` is :mod:`tvharness.commands.sweep`.
 """
 from ..fmu import CaseTimeout
 from .execute import CaseRunner, Job, LocalPool, SweepResult, loaded_runners, run_cases, run_chunk, run_sweep

@@ -33,8 +33,8 @@ from typing import Any, Iterable, Iterator, Sequence
 from ..errors import FmuError
 from ..fmu import BadFmuError, CaseTimeout, FmuRunner, Plan, describe
 from ..metrics import rmse, wrap
+from ..scratch import Scratch
 from .results import RowWriter
-from .scratch import Scratch
 from .spec import (Case, SweepError, SweepSpec, check_chunk_size, check_spec,
                    load_spec)
 
