@@ -43,7 +43,6 @@ integrated gyro), accelerations and motor currents; they are report-only (no gat
 """
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import math
@@ -52,9 +51,11 @@ from pathlib import Path
 
 import numpy as np
 
+from . import scratch, textio
 from .errors import InputError
 from .experiment import FORMAT
 from .imu import detect_stationary
+from .outdir import check_parent
 from .timing import TimeMap, estimate_lag, estimate_time_map
 
 #: the two runs of the `borealtc` command (report only)
@@ -104,35 +105,74 @@ def _sha256(path: Path) -> str:
 
 
 def read_log(path, columns) -> dict:
-    """A BorealTC CSV as ``{column: array}``; InputError naming the file when it is not one."""
+    """A BorealTC CSV as ``{column: array}``; InputError naming the file, and the line and
+    column of a bad cell, when it is not one (:mod:`tvharness.textio`: UTF-8 with or without
+    a byte-order mark, blank lines at the end ignored)."""
     path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"{path}: cannot read the file ({e})") from None
-    if not rows:
+    rows = textio.csv_rows(path, textio.read_text(path, "log"))
+    if not rows or not any(c.strip() for c in rows[0][1]):
         raise InputError(f"{path}: empty file")
-    header = [c.strip() for c in rows[0]]
+    header = [c.strip() for c in rows[0][1]]
     missing = [c for c in columns if c not in header]
     if missing:
         raise InputError(f"{path}: not a BorealTC {'IMU' if 'wz' in columns else 'wheel (pro)'} log: "
                          f"missing column(s) {', '.join(missing)} (header: {', '.join(header)})")
     idx = [header.index(c) for c in columns]
     data = np.empty((len(rows) - 1, len(columns)))
-    for i, row in enumerate(rows[1:]):
-        try:
-            data[i] = [float(row[j]) for j in idx]
-        except (ValueError, IndexError):
-            raise InputError(f"{path}:{i + 2}: not a row of numbers: {','.join(row)[:80]}") from None
+    for i, (line, row) in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise InputError(f"{path}:{line}: the row has {len(row)} cells, the header {len(header)}")
+        for k, j in enumerate(idx):
+            cell = row[j].strip()
+            try:
+                v = float(cell)
+            except ValueError:
+                raise InputError(f"{path}:{line}:{j + 1}: not a number: {cell[:40]!r} (column '{header[j]}')") \
+                    from None
+            if not math.isfinite(v):
+                raise InputError(f"{path}:{line}:{j + 1}: NaN or infinite value {cell!r} (column '{header[j]}')")
+            data[i, k] = v
     if len(data) < 2:
         raise InputError(f"{path}: fewer than 2 data rows")
-    if not np.all(np.isfinite(data)):
-        raise InputError(f"{path}: NaN or infinite values")
     if np.any(np.diff(data[:, 0]) <= 0):
         k = int(np.nonzero(np.diff(data[:, 0]) <= 0)[0][0])
-        raise InputError(f"{path}:{k + 3}: the time column does not increase")
+        raise InputError(f"{path}:{rows[k + 2][0]}: the time column does not increase")
     return {c: data[:, j] for j, c in enumerate(columns)}
+
+
+#: the fewest samples of a run: the IMU's (2 s at 100 Hz) and the wheel log's
+MIN_IMU_ROWS, MIN_PRO_ROWS = 200, 10
+#: a log whose median time step is at least this long (s) is not a BorealTC log in seconds
+SLOW_STEP_S = 1.0
+#: the logs must share at least this share of the shorter one's time span
+MIN_OVERLAP = 0.5
+
+
+def check_clocks(imu: dict, pro: dict, paths, force: bool = False) -> list[str]:
+    """The two logs' clocks: enough rows (always), then seconds (not milliseconds), one time
+    origin, overlapping spans; a clock that looks wrong is an InputError unless ``force``
+    (then the list of what looked wrong, for warnings)."""
+    for log, n_min, p in ((imu, MIN_IMU_ROWS, paths[0]), (pro, MIN_PRO_ROWS, paths[1])):
+        if len(log["time"]) < n_min:
+            raise InputError(f"{p}: {len(log['time'])} rows; a run needs at least {MIN_IMU_ROWS} IMU and "
+                             f"{MIN_PRO_ROWS} wheel-log rows")
+    doubts = []
+    for log, p in ((imu, paths[0]), (pro, paths[1])):
+        dt = float(np.median(np.diff(log["time"])))
+        if dt >= SLOW_STEP_S:
+            doubts.append(f"{p}: the time steps by {dt:g} s (median): the BorealTC logs are in seconds at 100 Hz "
+                          "(IMU) and about 6.5 Hz (wheels); milliseconds?")
+    (i0, i1), (p0, p1) = (imu["time"][[0, -1]]), (pro["time"][[0, -1]])
+    overlap = min(i1, p1) - max(i0, p0)
+    shorter = min(i1 - i0, p1 - p0)
+    if overlap < MIN_OVERLAP * shorter:
+        how = ("one clock is epoch seconds, the other relative?" if max(abs(i0), abs(p0)) > 1e8 > min(abs(i0), abs(p0))
+               else "two runs?")
+        doubts.append(f"the logs do not overlap in time (IMU {i0:.12g} to {i1:.12g} s, wheels {p0:.12g} to {p1:.12g} s, "
+                      f"{max(0.0, overlap):.3g} s in common): {how}")
+    if doubts and not force:
+        raise InputError("; ".join(doubts) + " (nothing written; --force imports the logs as they are)")
+    return doubts
 
 
 def find_standstills(t, vL, vR, min_s=STANDSTILL_S) -> list[tuple[float, float]]:
@@ -194,6 +234,7 @@ def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, wi
                          f"{'|'.join(TERRAINS)}")
     imu = read_log(imu_csv, IMU_COLUMNS)
     pro = read_log(pro_csv, PRO_COLUMNS)
+    doubts = check_clocks(imu, pro, (imu_csv, pro_csv), force)
     idx = _run_index(imu_csv)
     if not name:
         name = f"borealtc_{terrain.lower()}_{idx}"
@@ -217,6 +258,7 @@ def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, wi
     vL, vR = pro["velL"][keep_p], pro["velR"][keep_p]
     rc = _reconstruction_settings(ti, tp, vL, vR, {c: imu[c][keep_i] for c in ("ax", "ay", "az", "wz")})
     out = out.absolute()
+    check_parent(out)
     targets, imu_out, pro_out = _targets(out, imu_csv, pro_csv, copy, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     if copy:
@@ -224,10 +266,15 @@ def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, wi
     params = {**HUSKY, **TERRAINS[terrain], "V0": round(0.5 * (float(vL[0]) + float(vR[0])), 6)}
     meta = _metadata(name, terrain, idx, note, params, imu_csv, pro_csv, copy, window, (offset, tmap), time_offset,
                      lag, rc, os.path.relpath(imu_out, out.parent), os.path.relpath(pro_out, out.parent))
-    out.write_text(json.dumps(meta, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    tmp = scratch.sibling(out)
+    try:
+        textio.write_json(tmp, meta, indent=2)
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
     return {"metadata": out, "name": name, "lag": lag, "time_offset": offset, "time_map": tmap, "gyro_bias": rc["bias"],
             "auto_check": rc["auto_check"], "reconstruction": rc["note"], "duration": float(ti[-1] - ti[0]),
-            "files": targets}
+            "files": targets, "doubts": doubts}
 
 
 def _offset(time_offset, lag, imu, pro) -> float:
@@ -407,7 +454,8 @@ def _is_import(path: Path, out: Path) -> bool:
 
 
 def _write_csv(path: Path, header, cols, fmts):
-    tmp = path.with_name(path.name + ".tmp")
+    scratch.clean_siblings(path.parent, path.name)
+    tmp = scratch.sibling(path)  # this process's: a killed import's is removed by the next one
     with open(tmp, "w", newline="", encoding="utf-8") as f:
         f.write(",".join(header) + "\n")
         for row in zip(*cols):

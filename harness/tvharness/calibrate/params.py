@@ -17,12 +17,13 @@ from __future__ import annotations
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError
+from .. import textio
+from ..errors import ExperimentError, InputError
 from ..fmu.variables import parameters as fmu_parameter_table
+from . import params_schema
 from .spec import RUN_PARAMETERS
 
 FORMAT = "tvharness-params/1"
@@ -117,21 +118,16 @@ def load_params(path, fmu=None) -> ParamsFile:
     FMU's declaration (name, type, range). InputError naming the file otherwise."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except OSError as e:
-        raise InputError(f"--params {path}: cannot read it ({e.strerror or e})") from None
-    except UnicodeDecodeError:
-        raise InputError(f"--params {path}: not UTF-8 text") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"--params {path}: invalid TOML: {e}") from None
+        data = textio.load_document(path, "parameter file", "toml")[0]
+    except ExperimentError as e:
+        raise InputError(f"--params {e}") from None
     if data.get("format") != FORMAT:
         raise InputError(f"--params {path}: not a parameter file (format {data.get('format')!r}, expected "
                          f"'{FORMAT}'; tvharness calibrate writes them)")
     params = data.get("parameters")
     if not isinstance(params, dict):
         raise InputError(f"--params {path}: no [parameters] table")
+    params_schema.check(path, data)  # every other table's types: no reader meets a wrong one
     for k, v in params.items():
         if k in RUN_PARAMETERS:
             raise InputError(f"--params {path}: [parameters] {k} describes one run, not the vehicle; remove it")

@@ -35,7 +35,9 @@ def add_import_parser(sub):
     b.add_argument("--clock", choices=("map", "offset"), default="map",
                    help="with --time-offset auto: 'map' (default) the wheel log's drifting clock as a time map "
                         "(the lag on 20-s windows; docs/harness.md), 'offset' one constant offset")
-    b.add_argument("--force", action="store_true", help="overwrite existing files")
+    b.add_argument("--force", action="store_true",
+                   help="overwrite existing files, and import logs whose clocks look wrong (a time step of a second "
+                        "or more, logs that do not overlap in time), with a warning")
     b.add_argument("--note", help="a sentence added to the description (e.g. why this window)")
     b.set_defaults(func=run_import)
 
@@ -44,6 +46,8 @@ def run_import(args) -> int:
     r = borealtc.import_run(args.imu_csv, args.pro_csv, args.out, name=args.name, terrain=args.terrain, copy=args.copy,
                    window=args.window, time_offset=args.time_offset, clock=args.clock, force=args.force,
                    note=args.note)
+    for d in r["doubts"]:
+        print(f"warning: --force: {d}", file=sys.stderr)
     lag = r["lag"]
     print(f"{r['metadata']}: experiment '{r['name']}', {r['duration']:.1f} s")
     print(f"  lag of the gyro behind the wheel log: {lag.text()}")
