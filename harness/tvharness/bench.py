@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import json
 import shutil
 import os
 import platform
@@ -46,6 +45,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from . import textio
 from . import refmodel
 from . import sweep as sw
 from .fmu import FmuRunner, Plan
@@ -359,7 +359,7 @@ def cli_sweeps(fmu: Path, n_cases: int, other: Path, workers=(1, 2), repeats: in
         spec = Path(d) / "bench.json"
         defn = bench_definition(n_cases, seed)
         del defn["sweep"]["stepping"]  # an older harness may not know the key
-        spec.write_text(json.dumps(defn))
+        textio.write_json(spec, defn)
         for r in range(repeats):
             for (lbl, w) in runs:
                 out = Path(d) / f"{lbl}-{w}-{r}.parquet"

@@ -27,12 +27,12 @@ fails the gate.
 from __future__ import annotations
 
 import csv
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from . import textio
 from . import mpu6050
 from .compare import compare
 from .experiment import FORMAT, load_experiment
@@ -163,9 +163,9 @@ def generate(out, model, model_label: str, seed: int = SEED, names=None, default
         if paper:
             meta["paper_reference"] = {**paper, "source": "Ruslan et al., Table 3 (real vehicle)"}
         mpath = out / f"{name}.json"
-        mpath.write_text(json.dumps(meta, indent=2, ensure_ascii=False) + "\n")
+        textio.write_json(mpath, meta, indent=2)
         meta["acceptance"] = _acceptance(mpath, model, model_label)
-        mpath.write_text(json.dumps(meta, indent=2, ensure_ascii=False) + "\n")
+        textio.write_json(mpath, meta, indent=2)
         written.append(mpath)
     return written
 

@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import csv
 import html
-import json
 import math
 from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
 
+from . import textio
 from .baselines import METRIC_UNITS as BASELINE_UNITS, METRICS as BASELINE_METRICS
 from .metrics import UNITS, heading_error_unwrapped
 from .outdir import MARKER, MARKER_FORMAT, check_out, write_folder  # noqa: F401 (check_out: the API)
@@ -302,6 +302,10 @@ def figures(c) -> dict:
     return {"xy": f"{stem}_xy.png" if "X" in c.measured else None, "time": f"{stem}_time.png"}
 
 
+#: what a null value of summary.json says (strict JSON has no NaN or Infinity)
+NULL_MEANS = "a null number is a metric without a value: no data for it (NaN) or infinite"
+
+
 def summary(comparisons, fmu=None, skipped=()) -> dict:
     exps = []
     for c in comparisons:
@@ -321,7 +325,7 @@ def summary(comparisons, fmu=None, skipped=()) -> dict:
             **c.extra,
         })
     failed = [x["name"] for x in exps if x["status"] == "FAIL"]
-    return {"format": "tvharness-report/1", "fmu": str(fmu) if fmu else None,
+    return {"format": "tvharness-report/1", "null": NULL_MEANS, "fmu": str(fmu) if fmu else None,
             "passed": not failed, "overall": overall(comparisons), "failed": failed, "skipped_files": list(skipped),
             "experiments": exps}
 
@@ -468,8 +472,7 @@ def write_report(out, comparisons, fmu=None, command: str = "validate", inputs=(
             if f["xy"]:
                 plot_xy(tmp / f["xy"], c)
             plot_time(tmp / f["time"], c)
-        (tmp / "summary.json").write_text(json.dumps(summ, indent=2, default=float, ensure_ascii=False) + "\n",
-                                          encoding="utf-8")
+        textio.write_json(tmp / "summary.json", summ, indent=2)  # strict: NaN and infinities null
         (tmp / "report.html").write_text(_html(comparisons, summ), encoding="utf-8")
 
     write_folder(out, command, fill, inputs)

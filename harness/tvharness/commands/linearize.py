@@ -1,11 +1,11 @@
 """``tvharness linearize``: A, B, C, D at an operating point and the ZOH A_d, B_d."""
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
 
+from .. import textio
 from ..errors import InputError
 from ..fmu import Fmu, describe_me
 from ..linearize import linearize, operating_point, plot_eigenvalues, report_text, steady_state, to_json
@@ -77,8 +77,7 @@ def run(args) -> int:
 
     def fill(tmp: Path):
         (tmp / "linearization.md").write_text(text, encoding="utf-8")
-        (tmp / "linearization.json").write_text(json.dumps(to_json(lin, args.dt), indent=1) + "\n",
-                                                encoding="utf-8")
+        textio.write_json(tmp / "linearization.json", to_json(lin, args.dt))
         plot_eigenvalues(tmp / "eigenvalues.png", lin, args.dt)
 
     write_folder(args.out, "linearize", fill, inputs=[args.fmu] + ([args.params] if args.params else []))

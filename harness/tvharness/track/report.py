@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import csv
 import html
-import json
 from pathlib import Path
 
 import numpy as np
+
+from .. import textio
 
 #: the issue's targets (docs/track.md)
 TARGET_RMSE_RATIO = 0.5
@@ -226,6 +227,5 @@ def write(tmp: Path, results, meta) -> str:
     md = markdown(results, meta)
     (tmp / "report.md").write_text(md, encoding="utf-8")
     (tmp / "report.html").write_text(html_page(md, results), encoding="utf-8")
-    (tmp / "summary.json").write_text(json.dumps(summary(results, meta), indent=1, default=float) + "\n",
-                                      encoding="utf-8")
+    textio.write_json(tmp / "summary.json", summary(results, meta))  # strict: NaN and infinities null
     return md
