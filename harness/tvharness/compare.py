@@ -52,11 +52,12 @@ class Comparison:
         return self.experiment.gate and bool(self.violations)
 
 
-def fmu_model(runner) -> Model:
-    """Adapt a :class:`tvharness.runner.FmuRunner` to the Model signature."""
+def fmu_model(runner, progress=None) -> Model:
+    """Adapt a :class:`tvharness.fmu.FmuRunner` to the Model signature (``progress``: see
+    :meth:`~tvharness.fmu.FmuRunner.run`)."""
     def model(times, omega_L, omega_R, params=None, t_out=None, interpolation="previous"):
         return runner.simulate(times, omega_L, omega_R, params=params, outputs=OUTPUTS,
-                               interpolation=interpolation, t_out=t_out)
+                               interpolation=interpolation, t_out=t_out, progress=progress)
     return model
 
 

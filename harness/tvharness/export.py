@@ -26,7 +26,13 @@ did not build is refused) and refuses an FMU that is already calibrated.
 
 After writing, the export checks its result: ``fmpy.validate_fmu`` finds no problem; an
 instance of the new FMU reads the calibrated values before any set-up call; and a run of
-it equals, bit for bit, the plain FMU given the same values as start values.
+it equals, bit for bit, the plain FMU given the same values as start values (a run that
+takes long says how far it got).
+
+``--out`` replaces nothing but an earlier calibrated FMU (one with this format's
+``resources/start_values.toml``) unless ``force``; the FMU is written to a temporary file
+next to it (this process's scratch, :mod:`tvharness.scratch`: a killed export's is removed
+by the next one) and renamed into place only when it has passed the check.
 """
 from __future__ import annotations
 
@@ -39,9 +45,11 @@ from pathlib import Path
 
 import numpy as np
 
+from . import scratch
 from .calibrate.params import load_params
 from .errors import InputError
 from .fmu import FmuRunner, Plan, check_fmu, read_description
+from .outdir import check_parent
 
 PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 START_VALUES = "resources/start_values.toml"
@@ -149,18 +157,40 @@ def documentation(doc_html: str, pf, declared, params_path) -> str:
     return doc_html[:i] + block + doc_html[i:]
 
 
-def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = True) -> dict:
-    """Write the calibrated FMU (see the module doc); returns ``{"guid", "base_guid", "values"}``."""
-    fmu, out = Path(fmu), Path(out)
-    declared = check_fmu(fmu).parameters  # readable, or an InputError naming --fmu
+def is_calibrated_fmu(path) -> bool:
+    """Whether ``path`` is a calibrated FMU (an earlier export): a zip whose
+    ``resources/start_values.toml`` says this format."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            return f'format = "{START_FORMAT}"' in z.read(START_VALUES).decode("utf-8", "replace")
+    except (OSError, KeyError, zipfile.BadZipFile, ValueError):
+        return False
+
+
+def check_targets(params_path, out: Path, fmu: Path, force: bool) -> None:
+    """``out`` may be written: an ``.fmu`` name, not an input, not a folder, not below a file,
+    and, unless ``force``, either new or an earlier calibrated FMU (an InputError otherwise)."""
     if out.suffix.lower() != ".fmu":
         raise InputError(f"--out {out}: an FMU file name ends in .fmu")
+    check_parent(out)
     if out.resolve() == fmu.resolve():
         raise InputError(f"--out {out}: is the plain FMU itself; write the calibrated one elsewhere")
     if out.resolve() == Path(params_path).resolve():
         raise InputError(f"--out {out}: is the parameter file")
     if out.is_dir():
         raise InputError(f"--out {out}: is a folder")
+    if (out.exists() or out.is_symlink()) and not force and not is_calibrated_fmu(out):
+        raise InputError(f"--out {out}: exists and is not a calibrated FMU written by export-fmu; refusing to "
+                         "replace it (choose another name, or --force to replace it)")
+
+
+def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = True, force: bool = False,
+               progress=None) -> dict:
+    """Write the calibrated FMU (see the module doc); returns ``{"guid", "base_guid", "values"}``.
+    ``progress(text)``: a line now and then while the check runs long."""
+    fmu, out = Path(fmu), Path(out)
+    declared = check_fmu(fmu).parameters  # readable, or an InputError naming --fmu
+    check_targets(params_path, out, fmu, force)
     pf = load_params(params_path, fmu)
     with zipfile.ZipFile(fmu) as z:
         infos = z.infolist()
@@ -172,6 +202,8 @@ def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = Tr
     if guid_of(xml) != base_guid:
         raise InputError(f"--fmu {fmu}: its GUID {base_guid} is not the UUID v5 of its modelDescription.xml: not an "
                          "FMU built by this project's packager, whose binary reads start values from resources/")
+    if check:
+        _check_binary(fmu, xml, entries)
     new = set_start_values(xml, pf.parameters)
     new = re.sub(r'(<fmiModelDescription\b[^>]*\bdescription=")([^"]*)(")',
                  lambda m: m.group(1) + m.group(2) + " [calibrated start values: see documentation/index.html]"
@@ -182,7 +214,8 @@ def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = Tr
     doc = entries.get("documentation/index.html", b"<html><body></body></html>").decode("utf-8")
     doc = documentation(doc, pf, declared, params_path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    scratch.clean_siblings(out.parent, out.name)  # what a killed export left
+    tmp = scratch.sibling(out)
     try:
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
             for i in infos:
@@ -197,16 +230,30 @@ def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = Tr
             z.writestr(START_VALUES, sv)
             z.writestr("documentation/calibration.toml", Path(params_path).read_bytes())
         if check:
-            check_export(tmp, fmu, pf.parameters, guid)
+            check_export(tmp, fmu, pf.parameters, guid, progress)
         os.replace(tmp, out)
-    except BaseException:
+    except OSError as e:
+        raise InputError(f"--out {out}: cannot write the FMU ({e.strerror or e})") from None
+    finally:
         tmp.unlink(missing_ok=True)
-        raise
     return {"guid": guid, "base_guid": base_guid, "values": dict(pf.parameters)}
 
 
-def check_export(path, plain, values: dict, guid: str) -> None:
-    """The exported FMU validates, starts at ``values`` and runs like the plain one given them."""
+def _check_binary(fmu: Path, xml: str, entries: dict) -> None:
+    """The plain FMU has a Co-Simulation binary for this platform (the check runs it)."""
+    mid = re.search(r'<CoSimulation\b[^>]*\bmodelIdentifier="([^"]+)"', xml)
+    from fmpy import platform, sharedLibraryExtension
+
+    rel = f"binaries/{platform}/{mid.group(1) if mid else '?'}{sharedLibraryExtension}"
+    if rel not in entries:
+        have = sorted({n.split("/")[1] for n in entries if n.startswith("binaries/") and n.count("/") >= 2})
+        raise InputError(f"--fmu {fmu}: has no binary for this platform, {platform} (no {rel}; its binaries: "
+                         f"{', '.join(have) or 'none'}): the export checks the calibrated FMU by running it here")
+
+
+def check_export(path, plain, values: dict, guid: str, progress=None) -> None:
+    """The exported FMU validates, starts at ``values`` and runs like the plain one given them
+    (``progress(text)``: a line every few seconds of a run that takes long)."""
     from fmpy.validation import validate_fmu
 
     problems = validate_fmu(str(path))
@@ -220,10 +267,20 @@ def check_export(path, plain, values: dict, guid: str) -> None:
         bad = {k: (got.get(k), v) for k, v in values.items() if got.get(k) != v}
         if bad:
             raise ExportError(f"the exported FMU does not start at its calibrated values: {bad}")
-        p = Plan([0.0, 1.0, 2.0, 3.0], [1.0, 1.0, 1.0], [2.0, -1.0, 3.0], [3.0, 1.0, 2.5], (2.0, 3.0), [1, 2, 3])
-        a = r.run(p, params={"V0": 0.0})
+        # three 1-s segments of inputs in 0.1-s steps (a slow parameter set shows its progress)
+        t = [round(0.1 * k, 10) for k in range(31)]
+        p = Plan(t, list(np.diff(t)), [2.0] * 10 + [-1.0] * 10 + [3.0] * 10, [3.0] * 10 + [1.0] * 10 + [2.5] * 10,
+                 (2.0, 3.0), list(range(1, 31)))
+        a = r.run(p, params={"V0": 0.0}, progress=_progress_of(progress, "the calibrated FMU"))
     with FmuRunner(plain) as r0:
-        b = r0.run(p, params={**values, "V0": 0.0})
+        b = r0.run(p, params={**values, "V0": 0.0}, progress=_progress_of(progress, "the plain FMU"))
     for o in a.dtype.names:
-        if not np.array_equal(a[o], b[o]):
+        if not np.array_equal(a[o], b[o], equal_nan=True):
             raise ExportError(f"the exported FMU differs from the plain FMU with the same start values in {o}")
+
+
+def _progress_of(progress, which: str):
+    if progress is None:
+        return None
+    return lambda t, t0, t1: progress(f"export-fmu: checking {which}: simulated {t - t0:.3g} of {t1 - t0:.3g} s "
+                                      "(a slow parameter set: e.g. a small h_max)")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from . import baselines as bl
 from .calibrate import data as cdata
@@ -101,9 +102,10 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, co
     if out is not None:
         check_out(out, command, read)
     runner = None
+    current = {"name": None, "t0": 0.0}
     if model is None:
         runner = FmuRunner(fmu)
-        model = fmu_model(runner)
+        model = fmu_model(runner, progress=lambda t, a, b: log and log(_crawl_line(current, t, a, b)))
     if progress is None:
         progress = len(exps) > 1 and sys.stderr.isatty()
     it = exps
@@ -111,7 +113,10 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, co
         from tqdm import tqdm
         it = tqdm(exps, desc="validate", unit="exp")
     try:
-        comps = [compare(e, model, log=log) for e in it]
+        comps = []
+        for e in it:
+            current.update(name=e.name, t0=time.perf_counter())
+            comps.append(compare(e, model, log=log))
         if baselines:
             add_baselines(comps, runner, pf)
     finally:
@@ -128,6 +133,13 @@ def validate(paths, fmu=None, out=None, model=None, progress=None, gate=True, co
     else:
         summ = summary(comps, fmu, skipped=skipped_text)
     return summ, comps
+
+
+def _crawl_line(current: dict, t: float, a: float, b: float) -> str:
+    """The progress line of a run that takes long (see FmuRunner.run's ``progress``)."""
+    share = (t - a) / (b - a) if b > a else 1.0
+    return (f"validate: {current['name']}: simulated {t - a:.4g} of {b - a:.4g} s ({100 * share:.0f} %) in "
+            f"{time.perf_counter() - current['t0']:.0f} s")
 
 
 def add_baselines(comps, runner, pf=None) -> None:

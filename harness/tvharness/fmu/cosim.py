@@ -57,6 +57,10 @@ class CaseTimeout(RuntimeError):
     """A run took longer than its wall-time budget (``timeout`` seconds)."""
 
 
+#: wall seconds between two calls of a run's ``progress`` callback
+PROGRESS_S = 2.0
+
+
 #: the ctypes type and the FMI setter/getter of each variable type
 _KINDS = {"Real": (ctypes.c_double, "fmi2SetReal", "fmi2GetReal"),
           "Integer": (ctypes.c_int, "fmi2SetInteger", "fmi2GetInteger"),
@@ -267,10 +271,12 @@ class FmuRunner:
         return names
 
     # -- the runs ------------------------------------------------------------
-    def run(self, p: Plan, params=None, outputs=None, timeout: float | None = None):
+    def run(self, p: Plan, params=None, outputs=None, timeout: float | None = None, progress=None):
         """Drive plan ``p`` step by step; the outputs at its output points as a structured
         array (``time`` + one float field per output). ``timeout``: wall seconds, then
-        :class:`CaseTimeout` (the instance is reset by the next run)."""
+        :class:`CaseTimeout` (the instance is reset by the next run). ``progress(t, t0, t1)``:
+        called every :data:`PROGRESS_S` wall seconds of a long run with the simulated time
+        reached and the plan's span (a run that crawls shows it is alive)."""
         names = self._outputs(outputs)
         m = len(names)
         res = np.zeros(len(p.out), dtype=[("time", float)] + [(o, float) for o in names])
@@ -282,11 +288,11 @@ class FmuRunner:
         for j, k in enumerate(p.out):
             ptr[k] = base + j * row
         self._start(p, params)
-        self._loop(p, ovr, m, ptr, timeout)
+        self._loop(p, ovr, m, ptr, timeout, progress)
         return res
 
     def final(self, p: Plan, params=None, outputs=None, timeout: float | None = None,
-              merge: bool = True) -> dict:
+              merge: bool = True, progress=None) -> dict:
         """The outputs at the end of plan ``p`` as ``{name: value}``; with ``merge`` (default)
         consecutive steps of equal inputs are one ``fmi2DoStep`` (see the module doc)."""
         names = self._outputs(outputs)
@@ -299,18 +305,20 @@ class FmuRunner:
         ptr = [0] * len(q.t)
         ptr[-1] = ctypes.addressof(val)
         self._start(q, params)
-        self._loop(q, ovr, m, ptr, timeout)
+        self._loop(q, ovr, m, ptr, timeout, progress)
         return dict(zip(names, val))
 
-    def _loop(self, p: Plan, ovr, m: int, ptr: list, timeout) -> None:
+    def _loop(self, p: Plan, ovr, m: int, ptr: list, timeout, progress=None) -> None:
         c, do, get, put = self.component, self._do, self._get_real, self._set_real
         ivr, ival = self._in_vr, self._in_val
         t, h, uL, uR = p.t, p.h, p.omega_L, p.omega_R
         if ptr[0]:
             self._check("fmi2GetReal", get(c, ovr, m, ptr[0]), f"at t = {t[0]:g} s")
         a, b = p.u0
-        deadline = None if timeout is None else _time.perf_counter() + timeout
         clock = _time.perf_counter
+        deadline = None if timeout is None else clock() + timeout
+        tick = None if progress is None else clock() + PROGRESS_S
+        watch = deadline is not None or tick is not None
         for k in range(len(h)):
             if uL[k] != a or uR[k] != b:
                 a = ival[0] = uL[k]
@@ -326,9 +334,14 @@ class FmuRunner:
                 st = get(c, ovr, m, q)
                 if st:
                     self._check("fmi2GetReal", st, f"at t = {t[k + 1]:g} s")
-            if deadline is not None and clock() > deadline:
-                raise CaseTimeout(f"stopped after {timeout:g} s of wall time at t = {t[k + 1]:g} s "
-                                  f"of {t[-1] - t[0]:g} s")
+            if watch:
+                now = clock()
+                if deadline is not None and now > deadline:
+                    raise CaseTimeout(f"stopped after {timeout:g} s of wall time at t = {t[k + 1]:g} s "
+                                      f"of {t[-1] - t[0]:g} s")
+                if tick is not None and now > tick:
+                    tick = now + PROGRESS_S
+                    progress(t[k + 1], t[0], t[-1])
 
     # -- stepping by hand (a closed loop: tvharness track) ---------------------
     def start(self, t_stop: float, params=None, u0=(0.0, 0.0), t0: float = 0.0) -> None:
@@ -353,10 +366,10 @@ class FmuRunner:
         return self._t
 
     def simulate(self, times, omega_L, omega_R, params=None, outputs=None, step=None,
-                 interpolation="previous", t_out=None, t_stop=None):
+                 interpolation="previous", t_out=None, t_stop=None, progress=None):
         """One run on the instance (``plan`` + ``run``); a structured array sampled at ``t_out``."""
         return self.run(plan(times, omega_L, omega_R, step=step, interpolation=interpolation,
-                             t_out=t_out, t_stop=t_stop), params=params, outputs=outputs)
+                             t_out=t_out, t_stop=t_stop), params=params, outputs=outputs, progress=progress)
 
 
 def simulate(fmu_path, times, omega_L, omega_R, params=None, outputs=None, step=None,
