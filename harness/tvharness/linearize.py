@@ -17,11 +17,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError
+from .errors import FmuError, InputError
 from .fmu import Fmu, FmuRunner, MeModel, Plan, describe_me  # noqa: F401 (MeModel, describe_me: the API)
 
 #: names of docs/model.md's state symbols -> the FMU variable of that state (``--at u=0.1``)
 STATE_ALIASES = {"u": "vx", "v": "vy", "r": "yaw_rate"}
+#: the largest magnitude of a state or input at an operating point (SI units: m, rad, m/s,
+#: rad/s): beyond it a small tracked vehicle is not anywhere (and cos, sin of the heading
+#: have no digits left)
+MAX_POINT = 1e6
+#: the longest --settle (s) and --dt (s): the vehicle's time constants are below a second
+MAX_SETTLE = 3600.0
+MAX_DT = 3600.0
 
 
 # ---------------------------------------------------------------------------
@@ -124,13 +131,22 @@ def linearize(model: MeModel, x, u, how: str = "") -> Linearization:
     warnings of :func:`smoothness` for that point."""
     x = np.asarray(x, float)
     u = np.asarray(u, float)
-    f, A, B, C, D = model.jacobians(x, u, outputs=True)
-    xs = model.states()
-    y = model.outputs(xs, u, update_modes=False)
-    lin = Linearization(model.state_names, model.input_names, model.output_names, xs, u,
-                        f, y, A, B, C, D, how, dict(model.params))
-    lin.warnings = smoothness(model, xs, u, A, B)
-    model.set_point(xs, u)  # the point itself again, its modes chosen there
+    point = ", ".join(f"{n} = {_fmt(v)}" for n, v in zip(list(model.state_names) + list(model.input_names),
+                                                         np.concatenate([x, u])))
+    try:
+        f, A, B, C, D = model.jacobians(x, u, outputs=True)
+        xs = model.states()
+        y = model.outputs(xs, u, update_modes=False)
+        lin = Linearization(model.state_names, model.input_names, model.output_names, xs, u,
+                            f, y, A, B, C, D, how, dict(model.params))
+        lin.warnings = smoothness(model, xs, u, A, B)
+        model.set_point(xs, u)  # the point itself again, its modes chosen there
+    except FmuError as e:
+        raise InputError(f"the FMU cannot be linearised at {point}: {e}") from None
+    bad = [name for name, M in (("x_dot", f), ("A", A), ("B", B), ("C", C), ("D", D), ("y", y))
+           if not np.all(np.isfinite(M))]
+    if bad:
+        raise InputError(f"the FMU cannot be linearised at {point}: {', '.join(bad)} not finite there")
     return lin
 
 
@@ -197,6 +213,25 @@ def smoothness(model: MeModel, x, u, A, B) -> list[str]:
     return out
 
 
+def envelope_warnings(variables: dict, lin: Linearization) -> list[str]:
+    """A sentence for each input of the point outside its declared min/max (the model's
+    validated envelope; the FMU accepts it)."""
+    out = []
+    for n, v in zip(lin.input_names, lin.u):
+        var = variables.get(n)
+        if var is not None and ((var.min is not None and v < var.min) or (var.max is not None and v > var.max)):
+            out.append(f"the input {n} = {_fmt(v)} is outside its declared range {var.range_text()}: the model is "
+                       "validated inside it")
+    return out
+
+
+def check_discretization(lin: Linearization, dt: float) -> None:
+    """``A_d, B_d`` over ``dt`` are finite (an InputError naming ``dt`` otherwise)."""
+    Ad, Bd = lin.discretize(dt)
+    if not (np.all(np.isfinite(Ad)) and np.all(np.isfinite(Bd))):
+        raise InputError(f"--dt {dt:g}: A_d, B_d overflow over this sample time (not finite); give a shorter one")
+
+
 def state_output(name: str) -> str:
     """The Co-Simulation output that carries state ``name`` (the same variable, or the
     docs/model.md symbol's variable: u -> vx, v -> vy, r -> yaw_rate)."""
@@ -208,13 +243,19 @@ def steady_state(fmu, omega_L: float, omega_R: float, params=None, settle: float
     """The states after ``settle`` seconds at constant inputs from the FMU's initial state
     (the Co-Simulation side; ``fmu``: a :class:`tvharness.fmu.Fmu` or the FMU file's path):
     ``{state: value}``."""
+    if not (math.isfinite(settle) and 0 < settle <= MAX_SETTLE):
+        raise InputError(f"--settle {settle:g}: must be a number of seconds in (0, {MAX_SETTLE:g}]")
     outs = [state_output(s) for s in state_names]
     with (fmu.cosim() if isinstance(fmu, Fmu) else FmuRunner(fmu)) as r:
         missing = [o for o in outs if o not in r.outputs]
         if missing:
             raise InputError(f"--fmu {r.fmu_path}: the Co-Simulation side has no output {', '.join(missing)} "
                              "for the states")
-        vals = r.final(Plan.constant(omega_L, omega_R, settle), params=params, outputs=outs)
+        try:
+            vals = r.final(Plan.constant(omega_L, omega_R, settle), params=params, outputs=outs)
+        except FmuError as e:
+            raise InputError(f"--steady omega_L = {omega_L:g}, omega_R = {omega_R:g} over {settle:g} s: the FMU "
+                             f"did not settle there: {e}") from None
     return {s: vals[o] for s, o in zip(state_names, outs)}
 
 
@@ -224,12 +265,21 @@ def steady_state(fmu, omega_L: float, omega_R: float, params=None, settle: float
 
 def operating_point(model: MeModel, at: dict, base: dict):
     """``(x, u)``: states and inputs from ``base`` (defaults) overridden by ``at``, by name
-    (the FMU's state and input names, or docs/model.md's u, v, r)."""
+    (the FMU's state and input names, or docs/model.md's u, v, r). A state given twice in
+    ``at`` (``u`` and ``vx``) with two values, or a value beyond :data:`MAX_POINT`, is an
+    InputError."""
     names = {n: ("x", i) for i, n in enumerate(model.state_names)}
     names.update({n: ("u", i) for i, n in enumerate(model.input_names)})
     for alias, target in STATE_ALIASES.items():
         if alias not in names and target in names:
             names[alias] = names[target]
+            if alias in at and target in at and at[alias] != at[target]:
+                raise InputError(f"--at: {alias} = {at[alias]:g} and {target} = {at[target]:g} name the same state "
+                                 f"({alias} is docs/model.md's symbol of {target}) with two values: give one")
+    for k, v in at.items():
+        if k in names and not abs(v) <= MAX_POINT:
+            raise InputError(f"--at: {k} = {v:g} is beyond any operating point of the vehicle (|value| <= "
+                             f"{MAX_POINT:g} in SI units: m, rad, m/s, rad/s)")
     x = np.zeros(model.nx)
     u = np.zeros(model.nu)
     for src in (base, at):

@@ -8,7 +8,8 @@ from pathlib import Path
 from .. import textio
 from ..errors import InputError
 from ..fmu import Fmu, describe_me
-from ..linearize import linearize, operating_point, plot_eigenvalues, report_text, steady_state, to_json
+from ..linearize import (MAX_DT, MAX_SETTLE, check_discretization, envelope_warnings, linearize, operating_point,
+                         plot_eigenvalues, report_text, steady_state, to_json)
 from ..outdir import write_folder
 from .args import fmu_parameters, parse_assignments, warn
 
@@ -41,10 +42,11 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    if not (math.isfinite(args.dt) and args.dt > 0):
-        raise InputError(f"--dt {args.dt}: the sample time must be a finite number > 0")
-    if not (math.isfinite(args.settle) and args.settle > 0):
-        raise InputError(f"--settle {args.settle}: must be a finite number of seconds > 0")
+    if not (math.isfinite(args.dt) and 0 < args.dt <= MAX_DT):
+        raise InputError(f"--dt {args.dt}: the sample time must be a number of seconds in (0, {MAX_DT:g}]")
+    if not (math.isfinite(args.settle) and 0 < args.settle <= MAX_SETTLE):
+        raise InputError(f"--settle {args.settle}: must be a number of seconds in (0, {MAX_SETTLE:g}] (the "
+                         "velocities settle within seconds)")
     at = parse_assignments(args.at, "--at")
     steady = parse_assignments(args.steady, "--steady")
     if not at and not steady:
@@ -73,6 +75,8 @@ def run(args) -> int:
             how += "the given point " + ", ".join(f"{k} = {v:g}" for k, v in at.items())
         x, u = operating_point(model, at, base)
         lin = linearize(model, x, u, how)
+        lin.warnings += envelope_warnings(fmu.variables, lin)
+    check_discretization(lin, args.dt)
     text = report_text(lin, args.dt)
 
     def fill(tmp: Path):
