@@ -218,7 +218,7 @@ def test_a_stopped_parent_leaves_no_worker_and_no_temporary_folder(tmp_path, fmu
     kept = sw.read_results(out)
     n_total = sw.load_spec(spec_file).n_cases()
     assert 4 <= len(kept) < n_total
-    scratch = tmp_path / f"tvharness-sweep-{os.getuid()}"
+    scratch = tmp_path / f"tvharness-{os.getuid()}"  # tvharness.scratch.base()
     left = [p for p in scratch.iterdir()] if scratch.exists() else []
     if sig == signal.SIGKILL:
         assert left, "a SIGKILLed sweep cannot clean up: its folder is there until the next run"

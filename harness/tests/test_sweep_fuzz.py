@@ -95,10 +95,9 @@ def check_definition(path: Path) -> None:
     out = path.parent / "out.csv"
     code = cli.main(["sweep", str(path), "--fmu", str(fmu), "--out", str(out), "--workers", "0",
                      "--limit", "0", "--no-progress"])
-    if accepted:
-        assert code == EXIT_OK and out.exists()
-    else:
-        assert code == EXIT_BAD_INPUT and not out.exists()
+    # --limit 0 only checks: nothing written either way (issue 20: it wrote a header-only CSV)
+    assert code == (EXIT_OK if accepted else EXIT_BAD_INPUT) and not out.exists()
+    assert not out.with_name(out.name + ".sweep.json").exists()
 
 
 def test_random_damage_to_a_json_definition():

@@ -13,11 +13,12 @@ import os
 import signal
 import sys
 import traceback
+from pathlib import Path
 
 from .. import sweep as sweep_pkg
 from ..errors import EXIT_BAD_INPUT, EXIT_OK
 from ..sweep.execute import MAX_WORKERS, Interrupted, run_sweep
-from ..sweep.spec import MAX_CHUNK, MAX_SAMPLES, SweepError, load_spec
+from ..sweep.spec import DEFAULT_CASE_TIMEOUT, MAX_CHUNK, MAX_SAMPLES, SweepError, load_spec
 from .args import int_in, seconds
 
 EXIT_FAILED = 1
@@ -42,9 +43,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep in --out")
     p.add_argument("--chunk-size", type=int_in(1, MAX_CHUNK), default=None, help="cases per task")
     p.add_argument("--samples", type=int_in(1, MAX_SAMPLES), default=None, help="override [sweep] samples")
-    p.add_argument("--limit", type=int_in(0, 10**12), default=None, help="run at most N of the missing cases")
+    p.add_argument("--limit", type=int_in(0, 10**12), default=None,
+                   help="run at most N of the missing cases (0: check the definition, the FMU and the output; "
+                        "write nothing)")
     p.add_argument("--case-timeout", type=seconds, default=None,
-                   help="stop a case after this many seconds of wall time (its row: status error)")
+                   help="stop a case after this many seconds of wall time (its row: status error; default "
+                        f"[sweep] case_timeout, else {DEFAULT_CASE_TIMEOUT:g})")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=main)
     return p
@@ -91,6 +95,11 @@ def _main(args: argparse.Namespace) -> int:
         print("sweep: internal error (a bug in tvharness, not in your input); please report it with "
               "the command line and this message:\n" + traceback.format_exc(), file=sys.stderr)
         return EXIT_INTERNAL
+    if args.limit == 0:
+        print(f"checked (--limit 0): the definition ({res.n_cases} cases), the FMU and {res.out} "
+              + (f"({res.n_skipped} cases done there, every row a case of this definition made by this FMU)"
+                 if res.n_skipped or Path(res.out).exists() else "(new)") + "; nothing run, nothing written")
+        return EXIT_OK
     workers = args.workers if args.workers is not None else os.cpu_count()
     where = f"scheduler {args.scheduler}" if args.scheduler else f"{workers} local worker(s)"
     print(f"{res.n_run} cases run ({res.n_failed} failed), {res.n_skipped} already done, "

@@ -48,6 +48,21 @@ class Plan:
         return cls([t0 + i * comm_step for i in range(n + 1)], [comm_step] * n, [a] * n, [b] * n,
                    (a, b), [n])
 
+    @classmethod
+    def doubling(cls, omega_L: float, omega_R: float, n: int, comm_step: float, t0: float = 0.0) -> "Plan":
+        """Inputs held over ``n`` communication steps of ``comm_step`` in steps that double:
+        ``comm_step``, ``comm_step``, ``2 comm_step``, ``4 comm_step``, ... ending at
+        ``n * comm_step`` (every point a multiple of ``comm_step``, as in the stepped plan).
+        About log2(n) calls instead of n: a wall-time limit can be checked between them,
+        at most about doubling the time it allows. Outputs at the end only."""
+        a, b = float(omega_L), float(omega_R)
+        k = [0]
+        while k[-1] < n:
+            k.append(min(n, max(1, 2 * k[-1])))
+        t = [t0 + i * comm_step for i in k]
+        m = len(k) - 1
+        return cls(t, [t[i + 1] - t[i] for i in range(m)], [a] * m, [b] * m, (a, b), [m])
+
     def merged(self) -> "Plan":
         """The same run with consecutive steps of equal inputs merged where no output is read
         in between (the fast path of :meth:`tvharness.fmu.cosim.FmuRunner.final`)."""

@@ -2,10 +2,12 @@
 
 - :class:`CaseRunner` runs :class:`~.spec.Case` objects on one
   :class:`tvharness.fmu.FmuRunner` (one FMU instance, ``fmi2Reset`` between
-  cases). A constant-input case takes the runner's fast path: one ``fmi2DoStep``
-  for the whole duration and one read of the outputs (``stepping = "segments"``,
-  the default), or one ``fmi2DoStep`` per ``comm_step`` (``stepping = "comm_step"``,
-  and always when a ``case_timeout`` is set, which is checked between steps). An
+  cases). A constant-input case takes the runner's fast path: ``fmi2DoStep`` calls
+  that double (``comm_step``, ``comm_step``, 2, 4, ... ``comm_step``: about log2 of the
+  steps, between which the case's wall-time limit is checked) and one read of the
+  outputs (``stepping = "segments"``, the default), or one ``fmi2DoStep`` per
+  ``comm_step`` (``stepping = "comm_step"``). Every case has a wall-time limit: the
+  definition's ``case_timeout``, else :data:`~.spec.DEFAULT_CASE_TIMEOUT`. An
   experiment case is run through the same plan ``validate`` uses.
 - Local workers (:class:`LocalPool`): ``spawn``-ed processes, each connected to the
   parent by its own pipe, each loading the FMU the parent extracted once and keeping
@@ -30,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
-from ..errors import FmuError
+from ..errors import FmuError, InputError
 from ..fmu import BadFmuError, CaseTimeout, FmuRunner, Plan, describe
 from ..metrics import rmse, wrap
 from ..scratch import Scratch
@@ -88,9 +90,10 @@ class CaseRunner:
         if case.experiment is not None:
             return self._run_experiment(case)
         h = case.comm_step
-        stepped = h is not None and (self.stepping == "comm_step" or self.case_timeout is not None)
-        if stepped:
+        if h is not None and self.stepping == "comm_step":
             p = Plan.constant(case.omega_L, case.omega_R, case.duration, comm_step=h)
+        elif h is not None and self.case_timeout is not None:  # the timeout checked between doubling steps
+            p = Plan.doubling(case.omega_L, case.omega_R, max(1, round(case.duration / h)), h)
         else:  # the stepped run's end, n * comm_step, in one step
             d = case.duration if h is None else max(1, round(case.duration / h)) * h
             p = Plan.constant(case.omega_L, case.omega_R, d)
@@ -421,50 +424,100 @@ def connect(address: str, timeout: float):
                          f"({type(e).__name__}: {e})") from None
 
 
+class ClusterLost(SweepError, InputError):
+    """The Dask cluster went away during a run (the scheduler died, or no worker is left):
+    a message, exit 2; what was finished is kept."""
+
+
+#: times a chunk is sent again after the worker running it died, while the cluster has workers
+DASK_RETRIES = 2
+
+
+def _cluster_failure(e: BaseException) -> bool:
+    """An exception of the cluster, not of a task: a lost connection, a cancelled future, a
+    killed worker (run_chunk itself catches every error of a case)."""
+    mod = type(e).__module__ or ""
+    return (mod.startswith(("distributed", "tornado", "asyncio")) or isinstance(e, (OSError, TimeoutError))
+            or type(e).__name__ in ("CancelledError", "FutureCancelledError", "KilledWorker", "CommClosedError"))
+
+
 class DaskPool:
     """A job on a ``dask.distributed`` cluster: the job is scattered once, then
     :meth:`run` sends chunks as tasks as often as needed (the workers keep their runner
-    for the job between calls)."""
+    for the job between calls). A chunk whose worker died is sent again (up to
+    :data:`DASK_RETRIES` times) while the cluster has workers; a cluster that is gone is
+    :class:`ClusterLost`."""
 
     def __init__(self, client, job):
         self.client = client
-        self.n_threads = sum(client.nthreads().values()) or 1
-        [self._job] = client.scatter([job], broadcast=True, hash=False)
+        try:
+            self.n_threads = sum(client.nthreads().values()) or 1
+            [self._job] = client.scatter([job], broadcast=True, hash=False)
+        except Exception as e:  # noqa: BLE001 - the cluster went away between connect and now
+            if not _cluster_failure(e):
+                raise
+            raise ClusterLost(f"the Dask cluster is not usable ({type(e).__name__}: {e})") from None
 
     def run(self, chunks: Iterator, take) -> None:
         from distributed import as_completed
 
         client = self.client
         futs = as_completed()
-        inflight = []
+        inflight = {}
 
-        def submit() -> bool:
-            try:
-                ch = next(chunks)
-            except StopIteration:
-                return False
+        def submit(ch=None, tries=0) -> bool:
+            if ch is None:
+                try:
+                    ch = next(chunks)
+                except StopIteration:
+                    return False
             f = client.submit(run_chunk, self._job, ch, pure=False)
-            inflight.append(f)
+            inflight[f] = (ch, tries)
             futs.add(f)
             return True
 
-        for _ in range(4 * self.n_threads):
-            if not submit():
-                break
         try:
+            for _ in range(4 * self.n_threads):
+                if not submit():
+                    break
             for f in futs:
-                inflight.remove(f)
-                cols, n = f.result()
+                ch, tries = inflight.pop(f)
+                try:
+                    cols, n = f.result()
+                except Exception as e:  # noqa: BLE001 - sorted below
+                    if not _cluster_failure(e):
+                        raise
+                    if tries < DASK_RETRIES and self.workers_left():
+                        submit(ch, tries + 1)
+                        continue
+                    raise ClusterLost(f"the Dask cluster failed while running chunk {ch[0]}..{ch[-1]}: "
+                                      f"{type(e).__name__}: {e}") from None
                 take(cols, n)
                 submit()
-        except BaseException:
-            client.cancel(inflight)
+        except ClusterLost:
+            self.cancel(list(inflight))
             raise
+        except BaseException as e:
+            self.cancel(list(inflight))
+            if isinstance(e, Exception) and _cluster_failure(e):
+                raise ClusterLost(f"the Dask cluster went away ({type(e).__name__}: {e})") from None
+            raise
+
+    def workers_left(self) -> bool:
+        try:
+            return bool(self.client.nthreads())
+        except Exception:  # noqa: BLE001 - the scheduler is gone
+            return False
+
+    def cancel(self, futures) -> None:
+        try:
+            self.client.cancel(futures)
+        except Exception:  # noqa: BLE001 - the scheduler is gone: nothing to cancel
+            pass
 
 
 def _run_dask(client, job: Job, chunks: Iterator[Sequence[int]], take) -> None:
-    with client:
-        DaskPool(client, job).run(chunks, take)
+    DaskPool(client, job).run(chunks, take)  # the caller closes the client (with a timeout)
 
 
 # ---------------------------------------------------------------------------
@@ -561,7 +614,7 @@ class _Sweep:
         self.columns: list[str] = []
 
     def run(self, resume, chunk_size, progress, connect_timeout, on_start) -> SweepResult:
-        interrupted, signum, ok = False, None, False
+        interrupted, signum, ok, lost = False, None, False, None
         try:
             job = self.start(resume, connect_timeout, on_start)
             if progress:
@@ -581,8 +634,16 @@ class _Sweep:
         except KeyboardInterrupt as e:
             interrupted = True
             signum = getattr(e, "signum", signal.SIGINT)
+        except ClusterLost as e:
+            lost = e
         finally:
             self.close(ok, interrupted)
+        if lost is not None:
+            kept = (f"the {self.n_run} rows of this run are kept in {self.out}; --resume continues" if self.n_run
+                    else "nothing written by this run")
+            raise ClusterLost(f"{lost} ({kept})") from None
+        if self.limit == 0:
+            self.n_skipped = len(self.writer.done)
         return SweepResult(Path(self.out), self.n_cases, self.n_skipped, self.n_run, self.n_failed,
                            time.perf_counter() - self.t0, interrupted, signum, self.timeline())
 
@@ -604,11 +665,16 @@ class _Sweep:
             raise SweepError(f"{fmu}: cannot extract the FMU ({type(e).__name__}: {e})") from None
         outputs = tuple(description.outputs)
         self.columns = columns = spec.columns(outputs)
-        if self.scheduler:
+        if self.scheduler and self.limit != 0:
             self.client = connect(self.scheduler, connect_timeout)
-        self.writer = RowWriter(self.out, columns, resume=resume, types=spec.column_types(outputs))
-        job = Job(spec, columns, outputs, file_sha(fmu), fmu_path=str(fmu.resolve()), unzip_dir=str(unzip),
-                  case_timeout=spec.case_timeout, stepping=spec.stepping, description=description)
+        sha = file_sha(fmu)
+        identity = {"fmu_sha256": sha, "fmu_guid": description.guid, "fmu": str(fmu),
+                    "definition": spec.source}
+        self.writer = RowWriter(self.out, columns, resume=resume, types=spec.column_types(outputs),
+                                identity=identity, dry=self.limit == 0)
+        self.done_mask = self.check_ids()
+        job = Job(spec, columns, outputs, sha, fmu_path=str(fmu.resolve()), unzip_dir=str(unzip),
+                  case_timeout=spec.timeout, stepping=spec.stepping, description=description)
         if self.client is not None:  # remote workers get the FMU itself
             job.fmu_path = job.unzip_dir = None
             job.fmu_bytes = fmu.read_bytes()
@@ -617,23 +683,46 @@ class _Sweep:
             if on_start is not None:
                 on_start({"pids": self.pool.pids()})
         try:  # this process's own instance: runs the cases with --workers 0, checks the FMU otherwise
-            self.runner = CaseRunner(fmu, spec, spec.case_timeout, spec.stepping, outputs, unzip_dir=unzip,
+            self.runner = CaseRunner(fmu, spec, spec.timeout, spec.stepping, outputs, unzip_dir=unzip,
                                      extracted=True, description=description)
         except (BadFmuError, FmuError) as e:
             raise SweepError(str(e)) from None
         return job
 
+    def check_ids(self):
+        """Every row of a resumed output is a case of this definition (a row of another
+        definition, or an edited id, is refused before anything runs: SweepError); the
+        cases whose row is ``ok`` as a bit mask (None when none is)."""
+        done, failed = self.writer.done, self.writer.failed
+        if not done and not failed:
+            return None
+        import numpy as np
+
+        mask = np.zeros(self.n_cases, dtype=bool)
+        unseen = set(done) | set(failed)
+        for i in range(self.n_cases):
+            cid = self.spec.case(i).id
+            if cid in done:
+                mask[i] = True
+            unseen.discard(cid)
+        if unseen:
+            shown = ", ".join(sorted(unseen)[:3]) + (" ..." if len(unseen) > 3 else "")
+            raise SweepError(f"{self.out}: {len(unseen)} of its {len(done) + len(failed)} rows are not cases of this "
+                             f"definition ({self.n_cases} cases; case ids {shown}): rows of another definition, or "
+                             "edited; --resume only continues the sweep that wrote them: write to a new --out")
+        return mask
+
     def todo(self) -> Iterator[int]:
         """The indices of the cases to run: every case not done, at most ``limit``."""
-        done, limit, n_cases = self.writer.done, self.limit, self.n_cases
+        mask, limit, n_cases = self.done_mask, self.limit, self.n_cases
         taken = 0
-        if not done:
+        if mask is None:
             yield from range(n_cases if limit is None else min(n_cases, limit))
             return
         for i in range(n_cases):
             if limit is not None and taken >= limit:
                 return
-            if self.spec.case(i).id in done:
+            if mask[i]:
                 self.n_skipped += 1
                 continue
             taken += 1
@@ -698,8 +787,8 @@ class _Sweep:
                 self.bar.close()
             if self.client is not None:
                 try:
-                    self.client.close()
-                except Exception:  # noqa: BLE001
+                    self.client.close(timeout=5)
+                except Exception:  # noqa: BLE001 - a scheduler that is gone
                     pass
             if self.writer is not None:
                 if not ok and not interrupted and self.n_run == 0:

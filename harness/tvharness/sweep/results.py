@@ -12,6 +12,10 @@ Exactly one row per case id: a case that failed and is retried on ``--resume`` g
 a new row, and the failed one is dropped when the run closes (and, should the run be
 killed first, when the output is next opened); :func:`read_results` keeps the last
 row of an id as well.
+
+Every output has its record (:mod:`.record`: the FMU that made the rows), locked while a
+sweep reads or writes the output; ``--resume`` checks it. ``dry=True`` (``--limit 0``)
+reads what a resume would read and checks it, and writes nothing.
 """
 from __future__ import annotations
 
@@ -23,6 +27,9 @@ import time
 from pathlib import Path
 from typing import Any, Iterable
 
+from ..outdir import check_parent
+from ..errors import OutputError
+from .record import OutputRecord
 from .spec import STR_COLUMNS, SweepError
 
 PARQUET_SUFFIXES = (".parquet", ".pq")
@@ -67,10 +74,14 @@ class RowWriter:
 
     ``done``: ids of the cases whose row is ``ok`` (skipped on resume); ``failed``: ids
     whose row is an error (run again on resume, their new row replaces the old one).
+    ``identity``: the FMU's (``fmu_sha256``, ``fmu_guid``, ``fmu``, ...), checked against the
+    output's record on resume and written into the record of a new output; ``dry``: check
+    only (see the module doc).
     """
 
     def __init__(self, out: str | os.PathLike, columns: list[str], resume: bool,
-                 types: dict[str, str] | None = None, flush_s: float = 2.0):
+                 types: dict[str, str] | None = None, flush_s: float = 2.0, identity: dict | None = None,
+                 dry: bool = False):
         self.out = Path(out)
         self.flush_s = flush_s
         self._buf: dict[str, list] = {c: [] for c in columns}
@@ -88,17 +99,44 @@ class RowWriter:
         self._replaced: set[str] = set()   # failed ids written again in this run
         self._dups: set[str] = set()       # ids with more than one row on disk
         self._closed = False
-        parts = _parts_dir(self.out)
-        exists = self.out.exists() or parts.exists()
+        self.dry = dry
+        try:
+            check_parent(self.out)
+        except OutputError as e:
+            raise SweepError(str(e)) from None
+        self.record = None
+        if identity is not None and not dry:
+            self.out.parent.mkdir(parents=True, exist_ok=True)
+        if identity is not None and (not dry or self.out.parent.is_dir()):
+            self.record = OutputRecord(self.out, create=not dry)  # locked: one sweep per output
+        try:
+            self._open(resume, identity)
+        except BaseException:
+            if self.record is not None:
+                self.record.close(remove=self.record.created)
+            raise
+
+    def _open(self, resume: bool, identity: dict | None) -> None:
+        out = self.out
+        parts = _parts_dir(out)
+        exists = out.exists() or parts.exists()
         self.created = not exists
         if exists and not resume:
             raise SweepError(f"{out} exists: pass --resume (resume=True) to continue it, or remove it")
+        if exists and self.record is not None:
+            self.record.check(identity)
         try:
-            self.out.parent.mkdir(parents=True, exist_ok=True)
+            if self.dry:
+                if exists:
+                    self._scan_csv(keep_torn=False) if self.fmt == "csv" else self._scan_parquet()
+                return
+            out.parent.mkdir(parents=True, exist_ok=True)
             if self.fmt == "csv":
                 self._open_csv(exists)
             else:
                 self._open_parquet()
+            if not exists and self.record is not None:
+                self.record.write(identity)
         except OSError as e:
             raise SweepError(f"{out}: cannot write the output ({e.strerror or e})") from None
 
@@ -122,18 +160,7 @@ class RowWriter:
             self._f.flush()
             return
         _cut_torn_line(self.out)
-        header = None
-        try:
-            with open(self.out, newline="", encoding="utf-8") as f:
-                r = csv.reader(f)
-                header = next(r, None)
-                if header is not None and header != self.columns:
-                    raise SweepError(f"{self.out}: its columns differ from this sweep's; cannot resume")
-                for row in r:
-                    if row:
-                        self._saw(row[0], row[-1])
-        except (UnicodeDecodeError, csv.Error) as e:
-            raise SweepError(f"{self.out}: not a sweep output ({e}); cannot resume") from None
+        header = self._scan_csv()
         if self._dups:
             self._compact_csv(self._dups)
             self._dups = set()
@@ -142,6 +169,27 @@ class RowWriter:
         if header is None:
             self._w.writerow(self.columns)
             self._f.flush()
+
+    def _scan_csv(self, keep_torn: bool = True) -> list | None:
+        """Read the ids and statuses of the CSV's rows (``keep_torn=False``: a last line
+        without its newline, torn by a kill, is not read); its header (None when empty)."""
+        def lines(f):  # one row per line: the writer puts no newline inside a cell
+            for line in f:
+                if keep_torn or line.endswith("\n"):
+                    yield line
+
+        try:
+            with open(self.out, newline="", encoding="utf-8") as f:
+                r = csv.reader(lines(f))
+                header = next(r, None)
+                if header is not None and header != self.columns:
+                    raise SweepError(f"{self.out}: its columns differ from this sweep's; cannot resume")
+                for row in r:
+                    if row:
+                        self._saw(row[0], row[-1])
+        except (UnicodeDecodeError, csv.Error) as e:
+            raise SweepError(f"{self.out}: not a sweep output ({e}); cannot resume") from None
+        return header
 
     def _compact_csv(self, ids: set[str]) -> None:
         """Rewrite the CSV keeping only the last row of each id in ``ids`` (atomically)."""
@@ -191,6 +239,25 @@ class RowWriter:
             for i, s in zip(t.column("case_id").to_pylist(), t.column("status").to_pylist()):
                 self._saw(i, s)
             self._n_part = max(self._n_part, int(p.stem.split("-")[1]) + 1)
+
+    def _scan_parquet(self) -> None:
+        """The ids and statuses of a Parquet output, read only (``dry``)."""
+        import pyarrow.parquet as pq
+
+        parts = _parts_dir(self.out)
+        files = self._part_files() if parts.exists() else [self.out]
+        for p in files:
+            try:
+                names = pq.read_schema(p).names
+                t = pq.read_table(p, columns=["case_id", "status"])
+            except Exception as e:  # noqa: BLE001 - a part cut short by a kill (run again), or not Parquet
+                if p == self.out:
+                    raise SweepError(f"{self.out}: not a Parquet sweep output ({e}); cannot resume") from None
+                continue
+            if names != self.columns:
+                raise SweepError(f"{p}: its columns differ from this sweep's; cannot resume")
+            for i, s in zip(t.column("case_id").to_pylist(), t.column("status").to_pylist()):
+                self._saw(i, s)
 
     def _part_files(self) -> list[Path]:
         return sorted(_parts_dir(self.out).glob("part-*.parquet"))
@@ -243,22 +310,35 @@ class RowWriter:
         self._n_buf = 0
 
     def abort(self) -> None:
-        """Close without writing what is pending; a file this writer created is removed."""
+        """Close without writing what is pending; a file this writer created is removed (and
+        its record)."""
         if self._closed:
             return
         self._closed = True
-        if self.fmt == "csv":
+        if self.fmt == "csv" and not self.dry:
             self._f.close()
-        if self.created:
+        if self.created and not self.dry:
             if self.out.exists():
                 self.out.unlink()
             shutil.rmtree(_parts_dir(self.out), ignore_errors=True)
+        if self.record is not None:
+            self.record.close(remove=self.created and not self.dry)
 
     def close(self, complete: bool) -> None:
         """Close; drop rows superseded in this run; for Parquet stream the parts into ``out``
         (always, so partial results stay readable) and remove them when ``complete``."""
         if self._closed:
             return
+        if self.dry:
+            self.abort()
+            return
+        try:
+            self._close(complete)
+        finally:
+            if self.record is not None:
+                self.record.close()
+
+    def _close(self, complete: bool) -> None:
         self._closed = True
         superseded = self._replaced | self._dups
         if self.fmt == "csv":

@@ -31,6 +31,9 @@ from ..manoeuvres import manoeuvre, manoeuvre_names
 INPUTS = ("omega_L", "omega_R")
 DEFAULT_DURATION = 10.0
 DEFAULT_COMM_STEP = 0.01
+#: the wall seconds a case may take when the definition and --case-timeout say nothing: a
+#: case takes milliseconds, so 300 s only stops one that crawls (e.g. h_max = 1e-7)
+DEFAULT_CASE_TIMEOUT = 300.0
 STEPPINGS = ("segments", "comm_step")
 
 # Limits, checked before any case is made (docs/sweep.md).
@@ -432,7 +435,14 @@ class SweepSpec:
     chunk_size: int | None = None
     case_timeout: float | None = None
     stepping: str = "segments"
+    #: the definition file it was read from (for the output's record; None when made in Python)
+    source: str | None = field(default=None, compare=False)
     _space: tuple | None = field(default=None, init=False, repr=False, compare=False)
+
+    @property
+    def timeout(self) -> float:
+        """The wall seconds a case may take: ``case_timeout``, else :data:`DEFAULT_CASE_TIMEOUT`."""
+        return DEFAULT_CASE_TIMEOUT if self.case_timeout is None else self.case_timeout
 
     def __setattr__(self, name, value):  # a changed definition has a new case space
         if name != "_space":
@@ -736,6 +746,7 @@ def load_spec(path: str | os.PathLike, fmu: str | os.PathLike | None = None, **o
         spec = parse_spec(data, base_dir=path.parent)
     except SweepError as e:
         raise SweepError(f"{path}: {e}") from None
+    spec.source = str(path)
     if fmu is not None:
         check_spec(spec, fmu, where=str(path))
     return spec
