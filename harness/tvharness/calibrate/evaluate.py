@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import FmuError, InputError
 from ..fmu import BadFmuError, CaseTimeout, FmuRunner, describe, plan
-from ..sweep.execute import DaskPool, LocalPool, connect, file_sha
+from ..sweep.execute import DaskPool, LocalPool, close_client, connect, file_sha
 from ..scratch import Scratch
 
 
@@ -163,10 +163,7 @@ class Evaluator:
             self._pool.close(graceful)
             self._pool = None
         if self._client is not None:
-            try:
-                self._client.close()
-            except Exception:  # noqa: BLE001
-                pass
+            close_client(self._client)
             self._client = self._dask = None
 
     def close_all(self) -> None:

@@ -490,8 +490,9 @@ class DaskPool:
                     if tries < DASK_RETRIES and self.workers_left():
                         submit(ch, tries + 1)
                         continue
-                    raise ClusterLost(f"the Dask cluster failed while running chunk {ch[0]}..{ch[-1]}: "
-                                      f"{type(e).__name__}: {e}") from None
+                    why = str(e).splitlines()[0] if str(e) else ""
+                    raise ClusterLost(f"the Dask cluster failed while running a chunk of {len(ch)} task(s): "
+                                      f"{type(e).__name__}: {why}") from None
                 take(cols, n)
                 submit()
         except ClusterLost:
@@ -514,6 +515,25 @@ class DaskPool:
             self.client.cancel(futures)
         except Exception:  # noqa: BLE001 - the scheduler is gone: nothing to cancel
             pass
+
+
+def close_client(client, timeout: float = 5.0) -> None:
+    """Close a Dask client without waiting long for a scheduler that is gone, and without
+    the tracebacks distributed logs about it (the command says what happened)."""
+    import logging
+
+    loggers = [logging.getLogger(n) for n in ("distributed", "distributed.client", "distributed.utils",
+                                              "distributed.core", "tornado", "asyncio")]
+    levels = [lg.level for lg in loggers]
+    try:
+        for lg in loggers:
+            lg.setLevel(logging.CRITICAL + 1)
+        client.close(timeout=timeout)
+    except Exception:  # noqa: BLE001 - a scheduler that is gone
+        pass
+    finally:
+        for lg, lv in zip(loggers, levels):
+            lg.setLevel(lv)
 
 
 def _run_dask(client, job: Job, chunks: Iterator[Sequence[int]], take) -> None:
@@ -786,10 +806,7 @@ class _Sweep:
             if self.bar is not None:
                 self.bar.close()
             if self.client is not None:
-                try:
-                    self.client.close(timeout=5)
-                except Exception:  # noqa: BLE001 - a scheduler that is gone
-                    pass
+                close_client(self.client)
             if self.writer is not None:
                 if not ok and not interrupted and self.n_run == 0:
                     self.writer.abort()
