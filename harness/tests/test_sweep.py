@@ -235,12 +235,13 @@ def test_json_and_toml_definitions_are_the_same(tmp_path):
 
 
 @pytest.mark.parametrize("name, text, words", [
-    ("bad.toml", "[sweep\nsamples = 3", "not valid TOML"),
-    ("dup.toml", "[sweep]\nsamples = 3\nsamples = 4\n", "not valid TOML"),
-    ("bad.json", '{"sweep": {"samples": 3,}}', "not valid JSON"),
+    # the words of tvharness.textio, which reads every definition and metadata file
+    ("bad.toml", "[sweep\nsamples = 3", "invalid TOML"),
+    ("dup.toml", "[sweep]\nsamples = 3\nsamples = 4\n", "invalid TOML"),
+    ("bad.json", '{"sweep": {"samples": 3,}}', "invalid JSON"),
     ("dup.json", '{"sweep": {"samples": 3, "samples": 4}}', "duplicate key 'samples'"),
-    ("list.json", "[1, 2]", "is a table"),
-    ("latin1.toml", b"[sweep]\n# caf\xe9\n", "cannot read"),
+    ("list.json", "[1, 2]", "must be a JSON object"),
+    ("latin1.toml", b"[sweep]\n# caf\xe9\n", "not UTF-8 text"),
 ])
 def test_unreadable_definition_files_are_messages(tmp_path, name, text, words):
     p = tmp_path / name

@@ -38,13 +38,12 @@ Everything else has a documented default (docs/calibrate.md)::
 from __future__ import annotations
 
 import difflib
-import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError
+from .. import textio
+from ..errors import ExperimentError, InputError
 from ..fmu.variables import parameters as fmu_parameter_table
 
 #: signals the objective may name, with their scales (one unit of error) and units
@@ -143,17 +142,11 @@ def _read(path: Path) -> tuple[dict, str]:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as e:
         raise _err(path, f"not UTF-8 text (byte {e.start})") from None
-    try:
-        if path.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise _err(path, f"invalid TOML: {e}") from None
-    except json.JSONDecodeError as e:
-        raise _err(path, f"invalid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
-    if not isinstance(data, dict):
-        raise _err(path, "the top level must be a table")
+    try:  # JSON or TOML, nested at most textio.MAX_DEPTH levels, a table at the top
+        data = textio.parse_document(path, text, "json" if path.suffix.lower() == ".json" else "toml",
+                                     "calibration definition")
+    except ExperimentError as e:
+        raise SpecError(str(e)) from None
     return data, text
 
 

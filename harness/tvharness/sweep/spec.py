@@ -9,13 +9,11 @@ list of 3 million cases.
 """
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import math
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
@@ -23,6 +21,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from .. import experiment as hx
+from .. import textio
 from ..errors import ExperimentError
 from ..fmu import plan as make_plan
 from ..fmu.variables import read_description
@@ -268,12 +267,11 @@ def load_experiment(path: str | os.PathLike, name: str | None = None):
         if name:
             e.name = name
         return e
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = [(i, r) for i, r in enumerate(csv.reader(f), 1)
-                    if r and not r[0].lstrip().startswith("#")]
-    except (OSError, UnicodeDecodeError, csv.Error) as err:
-        raise SweepError(f"{path}: {err}") from None
+    try:  # a byte-order mark, blank lines, comments, a 2 MB cell: tvharness.textio
+        rows = [(i, r) for i, r in textio.csv_rows(path, textio.read_text(path, "experiment file"), comments=True)
+                if any(c.strip() for c in r)]
+    except ExperimentError as err:
+        raise SweepError(str(err)) from None
     if not rows:
         raise SweepError(f"{path}: empty experiment file")
     header = [h.strip() for h in rows[0][1]]
@@ -698,40 +696,17 @@ def _experiments_section(exps: dict, base_dir: Path, combos: list) -> list:
     return [ExperimentRun.of(e) for e in loaded]
 
 
-def _no_duplicates(pairs):
-    out = {}
-    for k, v in pairs:
-        if k in out:
-            raise SweepError(f"duplicate key {k!r}")
-        out[k] = v
-    return out
-
-
 def read_definition(path: str | os.PathLike) -> dict:
-    """The dict of a sweep file (``.json``, else TOML); a SweepError names the file (and the
-    line and column of a syntax error)."""
+    """The dict of a sweep file (``.json``, else TOML; UTF-8 with or without a byte-order mark,
+    nested at most :data:`tvharness.textio.MAX_DEPTH` levels); a SweepError names the file
+    (and the line and column of a syntax error)."""
     path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        raise SweepError(f"{path}: sweep definition not found")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SweepError(f"{path}: sweep definition not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SweepError(f"{path}: cannot read the sweep definition ({e})") from None
-    if path.suffix == ".json":
-        try:
-            return json.loads(text, object_pairs_hook=_no_duplicates)
-        except json.JSONDecodeError as e:
-            raise SweepError(f"{path}:{e.lineno}:{e.colno}: not valid JSON: {e.msg}") from None
-        except SweepError as e:
-            raise SweepError(f"{path}: {e}") from None
-        except RecursionError:
-            raise SweepError(f"{path}: JSON nested too deeply") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise SweepError(f"{path}: not valid TOML: {e}") from None
-    except RecursionError:
-        raise SweepError(f"{path}: TOML nested too deeply") from None
+        return textio.load_document(path, "sweep definition", "json" if path.suffix == ".json" else "toml")[0]
+    except ExperimentError as e:
+        raise SweepError(str(e)) from None
 
 
 def load_spec(path: str | os.PathLike, fmu: str | os.PathLike | None = None, **overrides) -> SweepSpec:

@@ -24,6 +24,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..fmu import BadFmuError, Fmu, check_fmu, describe_me
 from ..fmu.variables import check_parameters
+from .envelope import check_limits
 from .loop import run_closed_loop
 from .mpc import Mpc
 from .paths import load_path
@@ -47,6 +48,7 @@ def track(specs, fmu, controllers=("mpc", "pp"), params=None, mpc_over=None, pp_
         paths.append(p)
     fp = Path(fmu)
     desc = check_fmu(fp)
+    check_limits(paths, desc.variables)  # inside the FMU's declared input range (issue 20)
     try:
         desc.require_cosim()
     except BadFmuError as e:

@@ -13,7 +13,6 @@ names the file and the key.
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 import tomllib
@@ -22,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import textio
 from ..errors import InputError
 from .tuning import MPC_KEYS, PP_KEYS
 
@@ -152,7 +152,7 @@ class Projector:
 
 def _read(path: Path) -> dict:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (an Excel export) dropped
     except FileNotFoundError:
         raise PathError(f"{path}: path spec not found") from None
     except IsADirectoryError:
@@ -185,8 +185,13 @@ def _read(path: Path) -> dict:
 
 
 def _read_csv(path: Path, text: str) -> list:
-    rows = list(csv.reader(text.splitlines()))
-    rows = [r for r in rows if r and not (len(r) == 1 and not r[0].strip()) and not r[0].lstrip().startswith("#")]
+    try:  # numbered rows: a BOM, blank lines, a 2 MB cell are handled (tvharness.textio)
+        numbered = [(n, r) for n, r in textio.csv_rows(path, text.lstrip("\ufeff"), comments=True)
+                    if r and not (len(r) == 1 and not r[0].strip())]
+    except InputError as e:
+        raise PathError(str(e)) from None
+    lines = [n for n, _ in numbered]
+    rows = [r for _, r in numbered]
     if not rows:
         raise PathError(f"{path}: no waypoints (the CSV is empty)")
     head = [c.strip().lower() for c in rows[0]]
@@ -198,7 +203,7 @@ def _read_csv(path: Path, text: str) -> list:
         ix, iy = head.index("x"), head.index("y")
         start = 1
     pts = []
-    for n, r in enumerate(rows[start:], start=start + 1):
+    for n, r in zip(lines[start:], rows[start:]):
         if len(r) <= max(ix, iy):
             raise PathError(f"{path}:{n}:1: expected the columns x and y, got {len(r)} value(s)")
         vals = []
