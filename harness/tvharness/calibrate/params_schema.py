@@ -97,23 +97,23 @@ def _want(kind) -> str:
 def _check(kind, v, where: str, errors: list) -> None:
     if isinstance(kind, Table):
         if not isinstance(v, dict):
-            errors.append(f"{where} = {_describe(v)}: must be {_want(kind)}")
+            errors.append((where, f" = {_describe(v)}: must be {_want(kind)}"))
             return
         for k in kind.required:
             if k not in v:
-                errors.append(f"{where}: missing {k}")
+                errors.append((where, f": missing {k}"))
         for k, x in v.items():
             sub = kind.keys.get(k, kind.other)
             if sub is not None and sub is not ANY:
                 _check(sub, x, f"{where}.{k}" if where else k, errors)
     elif isinstance(kind, Array):
         if not isinstance(v, list) or (kind.n is not None and len(v) != kind.n):
-            errors.append(f"{where} = {_describe(v)}: must be {_want(kind)}")
+            errors.append((where, f" = {_describe(v)}: must be {_want(kind)}"))
             return
         for i, x in enumerate(v):
             _check(kind.item, x, f"{where}[{i}]", errors)
     elif not _is(kind, v):
-        errors.append(f"{where} = {_describe(v)}: must be {kind}")
+        errors.append((where, f" = {_describe(v)}: must be {kind}"))
 
 
 def check(path, data: dict) -> None:
@@ -122,7 +122,10 @@ def check(path, data: dict) -> None:
     errors: list = []
     _check(SCHEMA, data, "", errors)
     if errors:
-        shown = [f"[{e.split('.', 1)[0]}] {e.split('.', 1)[1]}" if "." in e.split(" ", 1)[0] else e
-                 for e in errors[:5]]
+        shown = []
+        for where, text in errors[:5]:
+            table, _, key = where.partition(".")
+            shown.append(f"[{table}] {key}{text}" if key else (f"[{table}]{text}" if text.startswith(":")
+                                                               else f"{table}{text}"))
         more = f" (and {len(errors) - 5} more)" if len(errors) > 5 else ""
         raise InputError(f"--params {path}: " + "; ".join(shown) + more)

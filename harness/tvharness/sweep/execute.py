@@ -691,8 +691,9 @@ class _Sweep:
         identity = {"fmu_sha256": sha, "fmu_guid": description.guid, "fmu": str(fmu),
                     "definition": spec.source}
         self.writer = RowWriter(self.out, columns, resume=resume, types=spec.column_types(outputs),
-                                identity=identity, dry=self.limit == 0)
-        self.done_mask = self.check_ids()
+                                identity=identity, dry=self.limit == 0, defer=True)
+        self.done_mask = self.check_ids()  # before anything is written: a refusal leaves the output as it was
+        self.writer.begin()
         job = Job(spec, columns, outputs, sha, fmu_path=str(fmu.resolve()), unzip_dir=str(unzip),
                   case_timeout=spec.timeout, stepping=spec.stepping, description=description)
         if self.client is not None:  # remote workers get the FMU itself

@@ -76,12 +76,13 @@ class RowWriter:
     whose row is an error (run again on resume, their new row replaces the old one).
     ``identity``: the FMU's (``fmu_sha256``, ``fmu_guid``, ``fmu``, ...), checked against the
     output's record on resume and written into the record of a new output; ``dry``: check
-    only (see the module doc).
+    only (see the module doc); ``defer``: read and check only, until :meth:`begin` (the caller
+    checks the rows first: a refusal leaves the output exactly as it was).
     """
 
     def __init__(self, out: str | os.PathLike, columns: list[str], resume: bool,
                  types: dict[str, str] | None = None, flush_s: float = 2.0, identity: dict | None = None,
-                 dry: bool = False):
+                 dry: bool = False, defer: bool = False):
         self.out = Path(out)
         self.flush_s = flush_s
         self._buf: dict[str, list] = {c: [] for c in columns}
@@ -100,6 +101,7 @@ class RowWriter:
         self._dups: set[str] = set()       # ids with more than one row on disk
         self._closed = False
         self.dry = dry
+        self.pending = None
         try:
             check_parent(self.out)
         except OutputError as e:
@@ -110,13 +112,27 @@ class RowWriter:
         if identity is not None and (not dry or self.out.parent.is_dir()):
             self.record = OutputRecord(self.out, create=not dry)  # locked: one sweep per output
         try:
-            self._open(resume, identity)
+            self._open(resume, identity, defer)
         except BaseException:
             if self.record is not None:
                 self.record.close(remove=self.record.created)
             raise
 
-    def _open(self, resume: bool, identity: dict | None) -> None:
+    def begin(self) -> None:
+        """Open the output for writing (after a ``defer``: what was read is read again)."""
+        if self.pending is None:
+            return
+        exists, identity = self.pending
+        self.pending = None
+        self.done, self.failed, self._dups = set(), set(), set()
+        try:
+            self._write_open(exists, identity)
+        except BaseException:
+            if self.record is not None:
+                self.record.close(remove=self.record.created)
+            raise
+
+    def _open(self, resume: bool, identity: dict | None, defer: bool = False) -> None:
         out = self.out
         parts = _parts_dir(out)
         exists = out.exists() or parts.exists()
@@ -126,10 +142,19 @@ class RowWriter:
         if exists and self.record is not None:
             self.record.check(identity)
         try:
-            if self.dry:
+            if self.dry or defer:
                 if exists:
                     self._scan_csv(keep_torn=False) if self.fmt == "csv" else self._scan_parquet()
+                if defer and not self.dry:
+                    self.pending = (exists, identity)
                 return
+        except OSError as e:
+            raise SweepError(f"{out}: cannot read the output ({e.strerror or e})") from None
+        self._write_open(exists, identity)
+
+    def _write_open(self, exists: bool, identity: dict | None) -> None:
+        out = self.out
+        try:
             out.parent.mkdir(parents=True, exist_ok=True)
             if self.fmt == "csv":
                 self._open_csv(exists)
@@ -315,8 +340,9 @@ class RowWriter:
         if self._closed:
             return
         self._closed = True
-        if self.fmt == "csv" and not self.dry:
-            self._f.close()
+        f = getattr(self, "_f", None)
+        if f is not None:
+            f.close()
         if self.created and not self.dry:
             if self.out.exists():
                 self.out.unlink()
@@ -329,7 +355,7 @@ class RowWriter:
         (always, so partial results stay readable) and remove them when ``complete``."""
         if self._closed:
             return
-        if self.dry:
+        if self.dry or self.pending is not None:
             self.abort()
             return
         try:
