@@ -9,6 +9,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -32,7 +33,7 @@ CELL = st.one_of(
 def mutated_csv(draw, text):
     lines = text.splitlines()
     op = draw(st.sampled_from(["drop", "dup", "swap", "cell", "truncate", "empty", "header",
-                               "random", "extra_cell", "blank_lines"]))
+                               "random", "extra_cell", "blank_lines", "bom", "trailing_blank", "huge_cell"]))
     i = draw(st.integers(0, len(lines) - 1))
     j = draw(st.integers(0, len(lines) - 1))
     if op == "drop":
@@ -57,6 +58,14 @@ def mutated_csv(draw, text):
         lines[i] += "," + draw(CELL)
     elif op == "blank_lines":
         lines.insert(i, "")
+    elif op == "bom":  # an Excel export (issue 20: refused wrongly)
+        return "\ufeff" + text
+    elif op == "trailing_blank":
+        return text + "\n" * draw(st.integers(1, 3)) + draw(st.sampled_from(["", " ", "\t"]))
+    elif op == "huge_cell":  # 2 MB in one cell (issue 20: a traceback in the importers)
+        cells = lines[i].split(",")
+        cells[draw(st.integers(0, len(cells) - 1))] = "7" * draw(st.sampled_from([5000, 2_000_000]))
+        lines[i] = ",".join(cells)
     return "\n".join(lines) + "\n"
 
 
@@ -161,3 +170,15 @@ def test_metadata_that_is_not_json(pose_experiment):
         check_case(csv_text, '{"format": "tvharness-experiment/1", ' + text, must_fail=True)
 
     run()
+
+
+def test_bom_and_trailing_blank_lines_change_nothing(pose_experiment):
+    """Issue 20 (refused wrongly): a byte-order mark and blank lines at the end of the CSV and
+    the metadata load the very same experiment."""
+    p, csv_text, meta = _cases(pose_experiment)
+    ref = load_experiment(p)
+    (p.parent / "run.csv").write_text("\ufeff" + csv_text + "\n\n \n", encoding="utf-8")
+    p.write_text("\ufeff" + json.dumps(meta) + "\n\n", encoding="utf-8")
+    e = load_experiment(p)
+    for a, b in ((ref.inputs, e.inputs), (ref.pose, e.pose)):
+        assert np.array_equal(a.t, b.t) and all(np.array_equal(a.values[k], b.values[k]) for k in a.values)
