@@ -212,12 +212,19 @@ def _run_index(imu_csv: Path) -> str:
 
 
 def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, window=None,
-               time_offset="auto", clock="map", force=False, note=None) -> dict:
+               time_offset="auto", clock="map", force=False, note=None, imu_decimate=1) -> dict:
     """Convert one BorealTC run (see the module doc); returns what was decided
     (``{"metadata": path, "lag": LagEstimate, "time_offset": s, "time_map": TimeMap, ...}``).
     ``clock``: ``"map"`` (the wheel log's drifting clock as a time map where it is
-    identifiable, default) or ``"offset"`` (one constant offset). InputError on bad input
-    (the files, the window, an ``out`` that would overwrite something)."""
+    identifiable, default) or ``"offset"`` (one constant offset). ``imu_decimate``: with
+    ``copy``, the IMU copy keeps the mean of every ``imu_decimate`` consecutive samples
+    (100 Hz -> 50 Hz with 2: half the size; the comparisons low-pass the IMU at 2 Hz).
+    InputError on bad input (the files, the window, an ``out`` that would overwrite
+    something)."""
+    if not (isinstance(imu_decimate, int) and not isinstance(imu_decimate, bool) and 1 <= imu_decimate <= 10):
+        raise InputError(f"--imu-decimate must be an integer from 1 to 10, got {imu_decimate!r}")
+    if imu_decimate > 1 and not copy:
+        raise InputError("--imu-decimate needs --copy (the originals are never changed)")
     if clock not in ("map", "offset"):
         raise InputError(f"--clock must be 'map' or 'offset', got {clock!r}")
     imu_csv, pro_csv, out = Path(imu_csv), Path(pro_csv), Path(out)
@@ -240,32 +247,22 @@ def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, wi
         name = f"borealtc_{terrain.lower()}_{idx}"
         if window is not None:
             name += f"_{float(window[0]):g}-{float(window[1]):g}s"
-    # the lag: on the window when there is one (clocks may drift over a long run), else the run
-    lag = estimate_lag(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"],
-                       window=None if window is None else (float(window[0]), float(window[1])))
-    offset = _offset(time_offset, lag, imu, pro)
-    tmap = TimeMap([], "not used")
-    if time_offset == "auto" and clock == "map":
-        tmap = estimate_time_map(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"],
-                                 window=None if window is None else (float(window[0]), float(window[1])))
-        if len(tmap.knots) >= 2:
-            offset = 0.0      # the map carries the whole offset
-        else:
-            tmap = TimeMap([], tmap.how + "; one offset instead", tmap.windows)
+    lag, offset, tmap = wheel_clock(pro, imu, window=window, time_offset=time_offset, clock=clock)
     t_pro = tmap.apply(pro["time"]) + offset  # the wheel log on the IMU's clock
     keep_i, keep_p = _keep(window, copy, imu, t_pro)
     ti, tp = imu["time"][keep_i], t_pro[keep_p]
     vL, vR = pro["velL"][keep_p], pro["velR"][keep_p]
-    rc = _reconstruction_settings(ti, tp, vL, vR, {c: imu[c][keep_i] for c in ("ax", "ay", "az", "wz")})
+    rc = reconstruction_settings(ti, tp, vL, vR, {c: imu[c][keep_i] for c in ("ax", "ay", "az", "wz")})
     out = out.absolute()
     check_parent(out)
     targets, imu_out, pro_out = _targets(out, imu_csv, pro_csv, copy, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     if copy:
-        _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p)
+        _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p, imu_decimate)
     params = {**HUSKY, **TERRAINS[terrain], "V0": round(0.5 * (float(vL[0]) + float(vR[0])), 6)}
     meta = _metadata(name, terrain, idx, note, params, imu_csv, pro_csv, copy, window, (offset, tmap), time_offset,
-                     lag, rc, os.path.relpath(imu_out, out.parent), os.path.relpath(pro_out, out.parent))
+                     lag, rc, os.path.relpath(imu_out, out.parent), os.path.relpath(pro_out, out.parent),
+                     imu_decimate=imu_decimate)
     tmp = scratch.sibling(out)
     try:
         textio.write_json(tmp, meta, indent=2)
@@ -275,6 +272,25 @@ def import_run(imu_csv, pro_csv, out, *, name=None, terrain=None, copy=False, wi
     return {"metadata": out, "name": name, "lag": lag, "time_offset": offset, "time_map": tmap, "gyro_bias": rc["bias"],
             "auto_check": rc["auto_check"], "reconstruction": rc["note"], "duration": float(ti[-1] - ti[0]),
             "files": targets, "doubts": doubts}
+
+
+def wheel_clock(pro, imu, *, window=None, time_offset="auto", clock="map"):
+    """``(lag, offset, TimeMap)``: the wheel log's clock against the IMU's (``pro``: ``time``,
+    ``velL``, ``velR``; ``imu``: ``time``, ``wz``), as every importer decides it (see the
+    module doc): the lag on the window when there is one (clocks may drift over a long run),
+    the time map with ``clock="map"`` where it has two knots or more (then the offset is 0:
+    the map carries it), else one offset."""
+    win = None if window is None else (float(window[0]), float(window[1]))
+    lag = estimate_lag(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"], window=win)
+    offset = _offset(time_offset, lag, imu, pro)
+    tmap = TimeMap([], "not used")
+    if time_offset == "auto" and clock == "map":
+        tmap = estimate_time_map(pro["time"], pro["velR"] - pro["velL"], imu["time"], imu["wz"], window=win)
+        if len(tmap.knots) >= 2:
+            offset = 0.0      # the map carries the whole offset
+        else:
+            tmap = TimeMap([], tmap.how + "; one offset instead", tmap.windows)
+    return lag, offset, tmap
 
 
 def _offset(time_offset, lag, imu, pro) -> float:
@@ -313,7 +329,7 @@ def _keep(window, copy, imu, t_pro):
     return keep_i, keep_p
 
 
-def _reconstruction_settings(ti, tp, vL, vR, imu) -> dict:
+def reconstruction_settings(ti, tp, vL, vR, imu) -> dict:
     """The reconstruction section for the run (see the module doc), the gyro bias, the
     standstills, the check of what ``stationary: "auto"`` would find, and a note."""
     stills = find_standstills(tp, vL, vR)
@@ -360,10 +376,14 @@ def _targets(out: Path, imu_csv: Path, pro_csv: Path, copy: bool, force: bool):
     return targets, imu_out, pro_out
 
 
-def _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p) -> None:
-    _write_csv(imu_out, ["time", "wz", "ax", "ay", "az"],
-               [imu[c][keep_i] for c in ("time", "wz", "ax", "ay", "az")],
-               [COPY_FORMAT[c] for c in ("time", "wz", "ax", "ay", "az")])
+def _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p, decimate=1) -> None:
+    cols = [imu[c][keep_i] for c in ("time", "wz", "ax", "ay", "az")]
+    fmts = [COPY_FORMAT[c] for c in ("time", "wz", "ax", "ay", "az")]
+    if decimate > 1:
+        n = len(cols[0]) // decimate * decimate
+        cols = [c[:n].reshape(-1, decimate).mean(axis=1) for c in cols]
+        fmts[0] = "%.3f"
+    _write_csv(imu_out, ["time", "wz", "ax", "ay", "az"], cols, fmts)
     # the copy keeps the wheel log's own clock (the offset stays in the metadata)
     _write_csv(pro_out, ["time", "curL", "curR", "velL", "velR"],
                [pro["time"][keep_p]] + [pro[c][keep_p] for c in ("curL", "curR", "velL", "velR")],
@@ -371,7 +391,7 @@ def _write_copies(imu_out, pro_out, imu, pro, keep_i, keep_p) -> None:
 
 
 def _metadata(name, terrain, idx, note, params, imu_csv, pro_csv, copy, window, clock, time_offset, lag, rc,
-              imu_rel, pro_rel) -> dict:
+              imu_rel, pro_rel, imu_decimate=1) -> dict:
     """The experiment metadata (``tvharness-experiment/1``) of an imported run; ``clock``:
     ``(offset, TimeMap)`` of the wheel log."""
     offset, tmap = clock
@@ -382,8 +402,11 @@ def _metadata(name, terrain, idx, note, params, imu_csv, pro_csv, copy, window, 
     how = ("estimated time map (drifting clock)" if tmap.knots else
            "estimated lag" if time_offset == "auto" and lag.identifiable else
            "lag not identifiable: 0" if time_offset == "auto" else "given")
+    decimate = imu_decimate
     conversion = ("copied: IMU columns time, wz, ax, ay, az (gyro x/y dropped: unused), "
-                  "time to 0.01 s, gyro to 1e-5 rad/s, accelerations to 1e-4 m/s^2; wheel log unchanged but "
+                  + (f"the mean of every {decimate} samples ({100 // decimate} Hz), time to 0.001 s, "
+                     if decimate > 1 else "time to 0.01 s, ")
+                  + "gyro to 1e-5 rad/s, accelerations to 1e-4 m/s^2; wheel log unchanged but "
                   "for digits (time 1e-6 s, speeds 1e-6 m/s, currents 0.01 A)" if copy else
                   "none: the metadata points at the original files")
     if window is not None:

@@ -18,6 +18,7 @@ import numpy as np
 from .. import baselines as bl
 from ..experiment import file_stem
 from ..fmu.variables import read_description
+from ..ssp import ssv_text
 from . import params as pfile
 from .spec import SIGNALS
 
@@ -315,7 +316,7 @@ def _html(ctx, summ, figs) -> str:
              f"Status: <span class='{cls}'>{_e(fit.status)}</span> ({_e(fit.message)}). Robust cost "
              f"{_f(fit.cost0)} at the start → {_f(fit.cost)}; {fit.evaluations} residual evaluations, "
              f"{fit.simulations} simulations ({fit.failed_simulations} failed) on {_e(ctx['where'])}; "
-             f"{ctx['wall_s']:.1f} s in all. Files: <a href='params.toml'>params.toml</a>, "
+             f"{ctx['wall_s']:.1f} s in all. Files: <a href='params.toml'>params.toml</a> (as SSP 1.0: <a href='params.ssv'>params.ssv</a>), "
              "<a href='summary.json'>summary.json</a>, <a href='table.md'>table.md</a>, "
              "<a href='table.csv'>table.csv</a>.</p>")
     if ctx["interrupted"]:
@@ -563,6 +564,9 @@ def write_outputs(out, inputs, ctx, write_folder) -> dict:
 
     def fill(tmp: Path):
         (tmp / "params.toml").write_text(text, encoding="utf-8")
+        (tmp / "params.ssv").write_text(ssv_text(doc["parameters"], ctx["fmu"], name=f"calibration {ctx['spec'].path.stem}",
+                                                 description="tvharness calibrate: params.toml's [parameters]"),
+                                        encoding="utf-8")
         figs = {"steady": "steady_yaw.png"}
         plot_steady(tmp / figs["steady"], ctx)
         for r in ctx["train"] + ctx["test"]:

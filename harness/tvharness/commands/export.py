@@ -11,7 +11,7 @@ from .args import say
 
 def add_parser(sub):
     p = sub.add_parser("export-fmu", help="write an FMU whose start values are a calibration's (params.toml)")
-    p.add_argument("--params", required=True, help="a parameter file (tvharness-params/1), e.g. DIR/params.toml")
+    p.add_argument("--params", required=True, help="a parameter file: tvharness-params/1 (DIR/params.toml) or SSV 1.0 (DIR/params.ssv)")
     p.add_argument("--out", required=True, help="the calibrated .fmu to write (atomically); an existing file is "
                                                 "replaced only when it is an earlier calibrated FMU")
     p.add_argument("--force", action="store_true", help="replace an existing --out whatever it is")
