@@ -50,9 +50,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import borealtc
+from . import borealtc, scratch, textio
 from .errors import InputError
 from .experiment import FORMAT
+from .outdir import check_parent
 
 IMU = "sensor_msgs/msg/Imu"
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -592,14 +593,17 @@ def _csv_text(header, data) -> str:
 
 
 def _write_all(plan: dict, out: Path, meta: dict) -> None:
-    """Every file to a temporary name first, then all renamed (an error leaves nothing new)."""
+    """Every file to a temporary name first (this process's scratch: a killed import's are
+    removed by the next one), then all renamed (an error leaves nothing new)."""
+    check_parent(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     texts = [(p, _csv_text(h, d)) for p, h, d in plan.values()]
-    texts.append((out, json.dumps(meta, indent=2, ensure_ascii=False) + "\n"))
+    texts.append((out, textio.dumps(meta, indent=2) + "\n"))
     tmps = []
     try:
         for p, text in texts:
-            tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
+            scratch.clean_siblings(p.parent, p.name)
+            tmp = scratch.sibling(p)
             tmp.write_text(text, encoding="utf-8")
             tmps.append((tmp, p))
         for tmp, p in tmps:
