@@ -2,8 +2,8 @@
 //! rebuilt binary.
 //!
 //! `tvharness export-fmu` writes an FMU whose `modelDescription.xml` carries
-//! calibrated start values (and so a GUID of its own: the GUID is a UUID v5 of
-//! the XML) next to the unchanged binary, and `resources/start_values.toml`:
+//! calibrated start values (and so a GUID of its own) next to the unchanged
+//! binary, and `resources/start_values.toml`:
 //!
 //! ```toml
 //! format = "tvharness-start-values/1"
@@ -22,7 +22,16 @@
 //! the binary's variable table, have its type and lie within its declared
 //! range. Anything else refuses the instantiation with a message naming the
 //! file, the line and what is wrong: a calibrated FMU never runs with the
-//! wrong start values. The values become the instance's start values: they
+//! wrong start values.
+//!
+//! **The GUID covers the values.** A calibrated FMU's GUID is
+//! [`values_guid`]: a UUID v5, in a namespace derived from the binary's own
+//! GUID, of the canonical text of its start values ([`canonical`]: sorted by
+//! name, each value's exact bits). The binary recomputes it from the values it
+//! read and compares it with the file's `guid` (and so, in `fmi2Instantiate`,
+//! with the importer's `fmuGUID`): a value edited or truncated after the export
+//! (`mu_y = 0.61` made `0.7`, `r = 0.165` cut to `r = 0.1`) is refused, naming
+//! the file, in Co-Simulation and Model Exchange alike. The values become the instance's start values: they
 //! are set after the model's own defaults at instantiation and again at
 //! `fmi2Reset`, and `fmi2GetReal` returns them before any set-up call.
 //!
@@ -34,6 +43,7 @@
 use crate::model::Model;
 use fmi2_description::{check_set, Causality, Kind, Value, Variable};
 use std::path::Path;
+use uuid::Uuid;
 
 /// The file's name in the resources folder.
 pub const FILE_NAME: &str = "start_values.toml";
@@ -211,5 +221,41 @@ pub fn parse<M: Model>(text: &str) -> Result<StartValues, String> {
     if guid == M::GUID {
         return Err("its guid is the binary's own GUID: a calibrated modelDescription.xml has a GUID of its own".into());
     }
+    check_values_guid(&guid, &base, &values)?;
     Ok(StartValues { guid, values })
+}
+
+/// The file's `guid` is the one its values give (see the module doc).
+fn check_values_guid(guid: &str, base: &str, values: &[(&'static Variable, Value)]) -> Result<(), String> {
+    let want = values_guid(base, values);
+    if guid != want {
+        return Err(format!(
+            "its values give the GUID {want}, but its guid is {guid}: a start value was changed after the export              (the GUID covers every value, to the last bit); export the calibrated FMU again"
+        ));
+    }
+    Ok(())
+}
+
+/// The canonical text of start values: one line `name=r:<the 16 hex digits of the
+/// f64's bits>`, `name=i:<decimal>` or `name=b:true|false` per value, each ending in
+/// `\n`, the lines sorted (bytewise).
+pub fn canonical(values: &[(&Variable, Value)]) -> String {
+    let mut lines: Vec<String> = values
+        .iter()
+        .map(|(var, v)| match v {
+            Value::Real(x) => format!("{}=r:{:016x}\n", var.name, x.to_bits()),
+            Value::Integer(i) => format!("{}=i:{i}\n", var.name),
+            Value::Boolean(b) => format!("{}=b:{b}\n", var.name),
+        })
+        .collect();
+    lines.sort();
+    lines.concat()
+}
+
+/// The GUID of a calibrated FMU whose binary has the GUID `base_guid` and whose start
+/// values are `values`: UUID v5(namespace, [`canonical`]`(values)`), the namespace
+/// UUID v5(URL, `urn:tvharness:start-values:<base_guid>`); braced, as GUIDs are written.
+pub fn values_guid(base_guid: &str, values: &[(&Variable, Value)]) -> String {
+    let ns = Uuid::new_v5(&Uuid::NAMESPACE_URL, format!("urn:tvharness:start-values:{base_guid}").as_bytes());
+    Uuid::new_v5(&ns, canonical(values).as_bytes()).braced().to_string()
 }

@@ -675,31 +675,75 @@ mod start_value_files {
     use super::Mock;
     use crate::ffi::*;
     use crate::model::Model;
-    use crate::start_values::{parse, FILE_NAME};
+    use crate::start_values::{canonical, parse, values_guid, FILE_NAME};
     use crate::types::*;
     use fmi2_description::Value;
     use std::ffi::{c_char, c_void, CStr, CString};
     use std::sync::Mutex;
 
+    /// A GUID no set of values gives: the files whose values are refused first.
     const CAL: &str = "{calibrated-mock}";
 
-    fn file(body: &str) -> String {
+    fn with_guid(guid: &str, body: &str) -> String {
         format!(
-            "# test\nformat = \"tvharness-start-values/1\"\nguid = \"{CAL}\"\nbase_guid = \"{}\"\n\n[start_values]\n{body}",
+            "# test\nformat = \"tvharness-start-values/1\"\nguid = \"{guid}\"\nbase_guid = \"{}\"\n\n[start_values]\n{body}",
             <Mock as Model>::GUID
         )
     }
 
+    fn file(body: &str) -> String {
+        with_guid(CAL, body)
+    }
+
+    /// The GUID of Mock's binary with these values (the rule export-fmu applies).
+    fn guid_of(values: &[(&str, Value)]) -> String {
+        let vars: Vec<_> = values
+            .iter()
+            .map(|(n, v)| (<Mock as Model>::INFO.variables.iter().find(|x| x.name == *n).unwrap(), *v))
+            .collect();
+        values_guid(<Mock as Model>::GUID, &vars)
+    }
+
+    /// A file with the GUID its values give.
+    fn good(body: &str, values: &[(&str, Value)]) -> (String, String) {
+        let g = guid_of(values);
+        (with_guid(&g, body), g)
+    }
+
     #[test]
     fn a_good_file_gives_typed_checked_values() {
-        let sv = parse::<Mock>(&file("k = 1.5   # a comment\nr = 2\nsolver = 0\nflag = false\n")).unwrap();
-        assert_eq!(sv.guid, CAL);
+        let want = [("k", Value::Real(1.5)), ("r", Value::Real(2.0)), ("solver", Value::Integer(0)), ("flag", Value::Boolean(false))];
+        let (text, g) = good("k = 1.5   # a comment\nr = 2\nsolver = 0\nflag = false\n", &want);
+        let sv = parse::<Mock>(&text).unwrap();
+        assert_eq!(sv.guid, g);
         let got: Vec<(&str, Value)> = sv.values.iter().map(|(v, x)| (v.name, *x)).collect();
-        assert_eq!(
-            got,
-            vec![("k", Value::Real(1.5)), ("r", Value::Real(2.0)), ("solver", Value::Integer(0)), ("flag", Value::Boolean(false))]
-        );
-        assert!(parse::<Mock>(&file("")).unwrap().values.is_empty());
+        assert_eq!(got, want.to_vec());
+        assert!(parse::<Mock>(&good("", &[]).0).unwrap().values.is_empty());
+    }
+
+    #[test]
+    fn the_guid_covers_every_value_to_the_last_bit() {
+        let values = [("k", Value::Real(1.5)), ("solver", Value::Integer(0))];
+        let (text, g) = good("k = 1.5\nsolver = 0\n", &values);
+        assert!(parse::<Mock>(&text).is_ok());
+        // the canonical text: sorted, exact bits; the order in the file does not matter
+        let k = <Mock as Model>::INFO.variables.iter().find(|x| x.name == "k").unwrap();
+        assert_eq!(canonical(&[(k, Value::Real(1.5))]), "k=r:3ff8000000000000\n");
+        assert!(parse::<Mock>(&with_guid(&g, "solver = 0\nk = 1.5\n")).is_ok());
+        assert!(parse::<Mock>(&with_guid(&g, "solver = 0\nk = 1.50\n")).is_ok(), "the same number, written otherwise");
+        for (edited, why) in [
+            ("k = 1.6\nsolver = 0\n", "an edited value"),
+            ("k = 1.5000000000000002\nsolver = 0\n", "one bit"),
+            ("k = 1.5\nsolver = 1\n", "an edited Integer"),
+            ("k = 1.5\n", "a value removed"),
+            ("k = 1.5\nsolver = 0\nflag = true\n", "a value added"),
+        ] {
+            let e = parse::<Mock>(&with_guid(&g, edited)).unwrap_err();
+            assert!(e.contains("its values give the GUID") && e.contains(&g), "{why}: {e}");
+        }
+        // another binary's namespace gives another GUID for the same values
+        let vars = [(k, Value::Real(1.5))];
+        assert_ne!(values_guid("{other}", &vars), values_guid(<Mock as Model>::GUID, &vars));
     }
 
     #[test]
@@ -791,9 +835,10 @@ mod start_value_files {
     fn a_calibrated_fmu_starts_and_resets_at_its_values_and_refuses_the_wrong_guid() {
         let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
         let cb = callbacks();
-        let (d, uri) = dir_with("good", Some(&file("k = 1.5\n")));
+        let (text, cal) = good("k = 1.5\n", &[("k", Value::Real(1.5))]);
+        let (d, uri) = dir_with("good", Some(&text));
         unsafe {
-            let c = inst(CAL, Some(&uri), &cb);
+            let c = inst(&cal, Some(&uri), &cb);
             assert!(!c.is_null(), "{:?}", LOG.lock().unwrap());
             assert_eq!(k_of(c), 1.5, "the start value without any set-up call");
             assert_eq!(set_real::<Mock>(c, &101, 1, &0.75), fmi2Status::fmi2OK);
@@ -805,11 +850,11 @@ mod start_value_files {
             LOG.lock().unwrap().clear();
             assert!(inst(<Mock as Model>::GUID, Some(&uri), &cb).is_null(), "the binary's own GUID with the file");
             let log = LOG.lock().unwrap().join("\n");
-            assert!(log.contains("does not match the GUID \"{calibrated-mock}\" of the calibrated"), "{log}");
+            assert!(log.contains(&format!("does not match the GUID {cal:?} of the calibrated")), "{log}");
             drop(log);
 
             LOG.lock().unwrap().clear();
-            assert!(inst(CAL, None, &cb).is_null(), "the calibrated GUID without a resource location");
+            assert!(inst(&cal, None, &cb).is_null(), "the calibrated GUID without a resource location");
             let log = LOG.lock().unwrap().join("\n");
             assert!(log.contains("also needs fmuResourceLocation"), "{log}");
         }
@@ -831,6 +876,15 @@ mod start_value_files {
             assert!(inst(CAL, Some(&bad), &cb).is_null());
             let log = LOG.lock().unwrap().join("\n");
             assert!(log.contains("resources/start_values.toml: line 7: k = 5.0 is outside its declared range"), "{log}");
+            drop(log);
+            // a value edited after the export, within its range: refused, naming the file
+            let cal = guid_of(&[("k", Value::Real(1.5))]);
+            let (d3, edited) = dir_with("edited", Some(&with_guid(&cal, "k = 1.25\n")));
+            LOG.lock().unwrap().clear();
+            assert!(inst(&cal, Some(&edited), &cb).is_null());
+            let log = LOG.lock().unwrap().join("\n");
+            assert!(log.contains("resources/start_values.toml: its values give the GUID"), "{log}");
+            let _ = std::fs::remove_dir_all(d3);
         }
         let _ = std::fs::remove_dir_all(d);
         let _ = std::fs::remove_dir_all(d2);

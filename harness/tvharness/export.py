@@ -13,16 +13,22 @@ with the same binaries and
   runs and their content hashes, objective, date, fitted values with intervals);
   ``documentation/calibration.toml`` (or ``.ssv``): the parameter file itself.
 
-**GUID policy.** A GUID names one ``modelDescription.xml``: it is the UUID v5 of the XML
-rendered with the placeholder GUID ``{00000000-0000-0000-0000-000000000000}``, in the
-namespace UUID v5(URL, ``urn:fmi2:<modelIdentifier>:modelDescription``) -- the rule the
-Rust build uses (``fmi2_description::xml::ModelDescription::guid``), applied here to the
-calibrated XML. Different calibrated values give different GUIDs; the same parameter
-file exported from the same FMU gives the same GUID (the export is deterministic). The
-binary is not rebuilt: it accepts its own GUID without ``resources/start_values.toml``,
-and with that file only the file's ``guid`` (and only when the file's ``base_guid`` is
-its own). The export checks the plain FMU against the rule first (an FMU this project
-did not build is refused) and refuses an FMU that is already calibrated.
+**GUID policy.** The plain FMU's GUID is the UUID v5 of its XML rendered with the
+placeholder GUID ``{00000000-0000-0000-0000-000000000000}``, in the namespace UUID v5(URL,
+``urn:fmi2:<modelIdentifier>:modelDescription``) -- the rule the Rust build uses
+(``fmi2_description::xml::ModelDescription::guid``, :func:`guid_of`); the export checks the
+plain FMU against it first (an FMU this project did not build is refused) and refuses an
+FMU that is already calibrated. A calibrated FMU's GUID covers its start values
+(:func:`values_guid`): the UUID v5, in the namespace UUID v5(URL,
+``urn:tvharness:start-values:<the binary's GUID>``), of the canonical text of the values
+(:func:`canonical`: one line ``name=r:<the 16 hex digits of the float's bits>``,
+``name=i:<integer>`` or ``name=b:true|false`` each, sorted). The binary is not rebuilt:
+it accepts its own GUID without ``resources/start_values.toml``; with the file it
+recomputes the GUID from the values it read (``fmi2/src/start_values.rs``) and accepts
+only that one, and only when the file's ``guid`` says the same and its ``base_guid`` is
+its own: a value edited or truncated after the export is an fmi2Instantiate error naming
+the file (Co-Simulation and Model Exchange). Different values give different GUIDs; the
+same parameter file exported from the same FMU gives the same GUID.
 
 After writing, the export checks its result: ``fmpy.validate_fmu`` finds no problem; an
 instance of the new FMU reads the calibrated values before any set-up call; and a run of
@@ -39,6 +45,7 @@ from __future__ import annotations
 import html
 import os
 import re
+import struct
 import uuid
 import zipfile
 from pathlib import Path
@@ -69,6 +76,29 @@ def guid_of(xml: str) -> str:
     body = xml[:m.start(1)] + PLACEHOLDER + xml[m.end(1):]
     ns = uuid.uuid5(uuid.NAMESPACE_URL, f"urn:fmi2:{mid.group(1)}:modelDescription")
     return "{" + str(uuid.uuid5(ns, body)) + "}"
+
+
+def canonical(values: dict, declared: dict) -> str:
+    """The canonical text of start values (see the module doc; the binary's
+    ``start_values::canonical``): each value by its declared type, to the last bit."""
+    lines = []
+    for name, v in values.items():
+        kind = declared[name].type
+        if kind == "Real":
+            lines.append(f"{name}=r:{struct.pack('>d', float(v)).hex()}\n")
+        elif kind in ("Integer", "Enumeration"):
+            lines.append(f"{name}=i:{int(v)}\n")
+        elif kind == "Boolean":
+            lines.append(f"{name}=b:{'true' if v else 'false'}\n")
+        else:
+            raise InputError(f"{name}: a {kind} parameter cannot be a calibrated start value")
+    return "".join(sorted(lines))
+
+
+def values_guid(base_guid: str, values: dict, declared: dict) -> str:
+    """The GUID of the calibrated FMU of the binary ``base_guid`` with start ``values``."""
+    ns = uuid.uuid5(uuid.NAMESPACE_URL, f"urn:tvharness:start-values:{base_guid}")
+    return "{" + str(uuid.uuid5(ns, canonical(values, declared))) + "}"
 
 
 def _fmt(value) -> str:
@@ -214,7 +244,7 @@ def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = Tr
     new = re.sub(r'(<fmiModelDescription\b[^>]*\bdescription=")([^"]*)(")',
                  lambda m: m.group(1) + m.group(2) + " [calibrated start values: see documentation/index.html]"
                  + m.group(3), new, count=1)
-    guid = guid_of(new)
+    guid = values_guid(base_guid, pf.parameters, declared)  # the GUID covers the values (module doc)
     new = new.replace(f'guid="{base_guid}"', f'guid="{guid}"', 1)
     sv = start_values_text(pf.parameters, guid, base_guid, params_path)
     doc = entries.get("documentation/index.html", b"<html><body></body></html>").decode("utf-8")

@@ -411,17 +411,63 @@ def run_chunk(job, indices):
     return job.run_chunk(entry[0], indices)
 
 
+#: the loggers of a Dask client: while a command uses the cluster they show warnings and
+#: errors without tracebacks (a dead scheduler is the command's own message, exit 2)
+DASK_LOGGERS = ("distributed", "tornado", "asyncio")
+
+
+class _NoTraceback:
+    """A logging filter: the record's message, not its traceback."""
+
+    @staticmethod
+    def filter(record) -> bool:
+        record.exc_info = None
+        record.exc_text = None
+        record.stack_info = None
+        return True
+
+
+_quiet: dict = {"depth": 0, "levels": {}}
+
+
+def quiet_dask(on: bool) -> None:
+    """Turn the client's logging down (``on``) for the time a command uses the cluster, and
+    back (nested calls count)."""
+    import logging
+
+    _quiet["depth"] = max(0, _quiet["depth"] + (1 if on else -1))
+    if on and _quiet["depth"] == 1:
+        for name in DASK_LOGGERS:
+            lg = logging.getLogger(name)
+            _quiet["levels"][name] = lg.level
+            lg.setLevel(logging.WARNING)
+            for h in lg.handlers:
+                h.addFilter(_NoTraceback)
+            lg.addFilter(_NoTraceback)
+    elif not on and _quiet["depth"] == 0:
+        for name, level in _quiet["levels"].items():
+            lg = logging.getLogger(name)
+            lg.setLevel(level)
+            for h in lg.handlers:
+                h.removeFilter(_NoTraceback)
+            lg.removeFilter(_NoTraceback)
+        _quiet["levels"] = {}
+
+
 def connect(address: str, timeout: float):
-    """A dask.distributed Client of ``address``, or a SweepError within ``timeout`` seconds."""
+    """A dask.distributed Client of ``address``, or a SweepError within ``timeout`` seconds;
+    the client's logging turned down until :func:`close_client`."""
     try:
         from distributed import Client
     except ImportError as e:  # pragma: no cover - pinned in requirements.txt
         raise SweepError(f"--scheduler needs dask.distributed ({e})") from None
     try:
-        return Client(address, timeout=f"{timeout}s")
+        client = Client(address, timeout=f"{timeout}s")
     except (OSError, TimeoutError, ValueError, TypeError) as e:
         raise SweepError(f"cannot reach the Dask scheduler at {address!r} within {timeout:g} s "
                          f"({type(e).__name__}: {e})") from None
+    quiet_dask(True)
+    return client
 
 
 class ClusterLost(SweepError, InputError):
@@ -534,6 +580,7 @@ def close_client(client, timeout: float = 5.0) -> None:
     finally:
         for lg, lv in zip(loggers, levels):
             lg.setLevel(lv)
+        quiet_dask(False)
 
 
 def _run_dask(client, job: Job, chunks: Iterator[Sequence[int]], take) -> None:
