@@ -514,3 +514,40 @@ def test_nan_and_inf_cells_are_named_by_line(tmp_path, capsys, fmu, pose_experim
             "--no-progress", words=["plain.csv:3:3"])
     (tmp_path / "wp.csv").write_text("x,y\n0,0\n1,nan\n")
     refused(capsys, "track", tmp_path / "wp.csv", "--fmu", fmu, "--out", tmp_path / "t", words=["wp.csv:3:2"])
+
+
+# --------------------------------------------------------------------------- the same classes in the newer commands
+def test_export_ssp_onto_an_unrelated_file_is_refused_and_below_a_file_too(tmp_path, capsys, fmu):
+    p = params_file(tmp_path / "p.toml")
+    other = tmp_path / "other.ssp"
+    other.write_text("someone's notes")
+    refused(capsys, "export-ssp", "--params", p, "--fmu", fmu, "--out", other,
+            words=["exists and is not an earlier output", "--force"])
+    assert other.read_text() == "someone's notes"
+    (tmp_path / "afile").write_text("mine")
+    refused(capsys, "export-ssp", "--params", p, "--fmu", fmu, "--out", tmp_path / "afile" / "x.ssp",
+            words=["is a file, not a folder"])
+    for _ in range(2):  # new, then an earlier package replaced
+        code, _, err = run(capsys, "export-ssp", "--params", p, "--fmu", fmu, "--out", tmp_path / "pkg.ssp")
+        assert code == EXIT_OK, err
+    code, _, err = run(capsys, "export-ssp", "--params", p, "--fmu", fmu, "--out", other, "--force")
+    assert code == EXIT_OK and zipfile.is_zipfile(other), err
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["afile", "other.ssp", "p.toml", "pkg.ssp"]
+
+
+def test_crosscheck_with_an_fmu_without_its_linux64_binary_is_exit_2(tmp_path, capsys, fmu):
+    nobin = tmp_path / "nobin.fmu"
+    _without_binaries(Path(fmu), nobin)
+    refused(capsys, "crosscheck", "--fmu", nobin, "--fmu3", "none", "--out", tmp_path / "cc",
+            words=["no binary for this platform"])
+    assert not (tmp_path / "cc").exists()
+
+
+def test_linearize_steady_shows_the_progress_of_a_slow_settle(tmp_path, capsys, fmu, monkeypatch):
+    from tvharness.fmu import cosim
+
+    monkeypatch.setattr(cosim, "PROGRESS_S", 0.0)
+    code, _, err = run(capsys, "linearize", "--fmu", fmu, "--steady", "omega_L=4,omega_R=3", "--settle", "10",
+                       "--out", tmp_path / "l")
+    assert code == EXIT_OK, err
+    assert "linearize: settling: simulated 5.12 of 10 s" in err, err

@@ -134,6 +134,20 @@ def _write_model_dir(d: Path, fmu: Path, md, kind: str, inputs, fmi_version: str
     return {"folder": d, "rows": len(ref), "sizes": sizes}
 
 
+def _check_platform(opt, f, ver: str) -> None:
+    """The FMU has a binary for this platform (the reference runs are made here)."""
+    import fmpy
+
+    here = fmpy.platform if ver == "2.0" else fmpy.platform_tuple
+    try:
+        have = fmpy.supported_platforms(str(f))
+    except Exception:  # noqa: BLE001 - a damaged archive: check_fmu has read it, fmpy says why later
+        return
+    if here not in have:
+        raise InputError(f"{opt} {f}: has no binary for this platform, {here} (its binaries: {', '.join(have) or 'none'}): "
+                         "the cross-check's reference runs are made here")
+
+
 def write_crosscheck(out, fmus) -> list[dict]:
     """The layout (see the module doc) for each FMU of ``fmus`` (``[(option, path)]``, e.g.
     ``[("--fmu", F), ("--fmu3", F3)]``), one folder per interface it has, in ``out``
@@ -148,6 +162,7 @@ def write_crosscheck(out, fmus) -> list[dict]:
         if any(ver == p[2] for p in plan):
             raise InputError(f"{opt} {f}: a second FMI {ver} FMU; give one per FMI version")
         kinds = [k for k, it in (("cs", md.coSimulation), ("me", md.modelExchange)) if it is not None]
+        _check_platform(opt, f, ver)
         plan.append((Path(f), md, ver, kinds))
     names = {md.modelName for _, md, _, _ in plan}
     made = []

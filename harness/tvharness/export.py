@@ -43,7 +43,6 @@ by the next one) and renamed into place only when it has passed the check.
 from __future__ import annotations
 
 import html
-import os
 import re
 import struct
 import uuid
@@ -52,11 +51,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import scratch
 from .calibrate.params import load_params
 from .errors import InputError
 from .fmu import FmuRunner, Plan, check_fmu, read_description
-from .outdir import check_parent
+from .outdir import check_out_file, write_file
 
 PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 START_VALUES = "resources/start_values.toml"
@@ -204,20 +202,12 @@ def is_calibrated_fmu(path) -> bool:
 
 
 def check_targets(params_path, out: Path, fmu: Path, force: bool) -> None:
-    """``out`` may be written: an ``.fmu`` name, not an input, not a folder, not below a file,
-    and, unless ``force``, either new or an earlier calibrated FMU (an InputError otherwise)."""
-    if out.suffix.lower() != ".fmu":
-        raise InputError(f"--out {out}: an FMU file name ends in .fmu")
-    check_parent(out)
+    """``out`` may be written (:func:`tvharness.outdir.check_out_file`): an ``.fmu`` name, not
+    an input, not a folder, not below a file, and, unless ``force``, either new or an earlier
+    calibrated FMU (an InputError otherwise)."""
     if out.resolve() == fmu.resolve():
         raise InputError(f"--out {out}: is the plain FMU itself; write the calibrated one elsewhere")
-    if out.resolve() == Path(params_path).resolve():
-        raise InputError(f"--out {out}: is the parameter file")
-    if out.is_dir():
-        raise InputError(f"--out {out}: is a folder")
-    if (out.exists() or out.is_symlink()) and not force and not is_calibrated_fmu(out):
-        raise InputError(f"--out {out}: exists and is not a calibrated FMU written by export-fmu; refusing to "
-                         "replace it (choose another name, or --force to replace it)")
+    check_out_file(out, ".fmu", is_calibrated_fmu, force, inputs=[params_path])
 
 
 def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = True, force: bool = False,
@@ -249,10 +239,8 @@ def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = Tr
     sv = start_values_text(pf.parameters, guid, base_guid, params_path)
     doc = entries.get("documentation/index.html", b"<html><body></body></html>").decode("utf-8")
     doc = documentation(doc, pf, declared, params_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    scratch.clean_siblings(out.parent, out.name)  # what a killed export left
-    tmp = scratch.sibling(out)
-    try:
+
+    def fill(tmp):
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
             for i in infos:
                 data = entries[i.filename]
@@ -267,11 +255,8 @@ def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = Tr
             z.writestr(f"documentation/{_doc_name(params_path)}", Path(params_path).read_bytes())
         if check:
             check_export(tmp, fmu, pf.parameters, guid, progress)
-        os.replace(tmp, out)
-    except OSError as e:
-        raise InputError(f"--out {out}: cannot write the FMU ({e.strerror or e})") from None
-    finally:
-        tmp.unlink(missing_ok=True)
+
+    write_file(out, fill)
     return {"guid": guid, "base_guid": base_guid, "values": dict(pf.parameters)}
 
 

@@ -239,10 +239,11 @@ def state_output(name: str) -> str:
 
 
 def steady_state(fmu, omega_L: float, omega_R: float, params=None, settle: float = 30.0,
-                 state_names=("X", "Y", "psi", "vx", "vy", "yaw_rate")) -> dict:
+                 state_names=("X", "Y", "psi", "vx", "vy", "yaw_rate"), progress=None) -> dict:
     """The states after ``settle`` seconds at constant inputs from the FMU's initial state
     (the Co-Simulation side; ``fmu``: a :class:`tvharness.fmu.Fmu` or the FMU file's path):
-    ``{state: value}``."""
+    ``{state: value}``. The run is steps that double (from 10 ms), so that a slow parameter
+    set shows its ``progress(t, t0, t1)`` (see :meth:`tvharness.fmu.FmuRunner.run`)."""
     if not (math.isfinite(settle) and 0 < settle <= MAX_SETTLE):
         raise InputError(f"--settle {settle:g}: must be a number of seconds in (0, {MAX_SETTLE:g}]")
     outs = [state_output(s) for s in state_names]
@@ -251,8 +252,10 @@ def steady_state(fmu, omega_L: float, omega_R: float, params=None, settle: float
         if missing:
             raise InputError(f"--fmu {r.fmu_path}: the Co-Simulation side has no output {', '.join(missing)} "
                              "for the states")
+        n = max(1, round(settle / 0.01))
         try:
-            vals = r.final(Plan.constant(omega_L, omega_R, settle), params=params, outputs=outs)
+            vals = r.final(Plan.doubling(omega_L, omega_R, n, settle / n), params=params, outputs=outs, merge=False,
+                           progress=progress)
         except FmuError as e:
             raise InputError(f"--steady omega_L = {omega_L:g}, omega_R = {omega_R:g} over {settle:g} s: the FMU "
                              f"did not settle there: {e}") from None

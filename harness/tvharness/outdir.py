@@ -168,3 +168,45 @@ def write_folder(out, command: str, fill, inputs=()) -> Path:
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
     return res
+
+
+def check_out_file(out, suffix: str, is_ours=None, force: bool = False, inputs=(), what: str = "--out") -> Path:
+    """The resolved ``out`` when a command may write its single output file there (an
+    ``.fmu``, an ``.ssp``): its name ends in ``suffix``; not a folder, not below a file, not
+    an input; an existing file only when ``is_ours(path)`` says it is an earlier output of
+    the command, or with ``force``. :class:`OutputError` otherwise."""
+    out = Path(out)
+    if out.suffix.lower() != suffix:
+        raise OutputError(f"{what} {out}: the file name must end in {suffix}")
+    res = check_parent(out, what)
+    for p in inputs:
+        if _resolve(p, "input") == res:
+            raise OutputError(f"{what} {out}: is the input {p}; write the output somewhere else")
+    if out.is_dir():
+        raise OutputError(f"{what} {out}: is a folder")
+    if (out.exists() or out.is_symlink()) and not force and not (is_ours is not None and is_ours(out)):
+        raise OutputError(f"{what} {out}: exists and is not an earlier output of this command; refusing to replace "
+                          "it (choose another name, or --force to replace it)")
+    return res
+
+
+def write_file(out, fill) -> Path:
+    """Write a single output file atomically: ``fill(tmp)`` writes a temporary next to
+    ``out`` (this process's scratch: a killed run's is removed by the next one), then it is
+    renamed into place; on any failure nothing of it is left. Check ``out`` first
+    (:func:`check_out_file`)."""
+    out = Path(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"--out {out}: cannot create its folder ({e.strerror or e})") from None
+    scratch.clean_siblings(out.parent, out.name)
+    tmp = scratch.sibling(out)
+    try:
+        fill(tmp)
+        os.replace(tmp, out)
+    except OSError as e:
+        raise OutputError(f"--out {out}: cannot write it ({e.strerror or e})") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out

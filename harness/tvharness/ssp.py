@@ -18,7 +18,6 @@
 from __future__ import annotations
 
 import math
-import os
 import re
 import zipfile
 from pathlib import Path
@@ -26,6 +25,7 @@ from xml.sax.saxutils import quoteattr
 
 from .errors import InputError
 from .fmu import check_fmu, read_description
+from .outdir import check_out_file, write_file
 
 NS_SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 NS_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -255,16 +255,24 @@ def ssd_text(fmu, fmu_entry: str, ssv_entry: str, component: str) -> str:
     return text
 
 
-def write_ssp(params: dict, fmu, out, source: str = "", component: str = "vehicle") -> dict:
+def is_ssp(path) -> bool:
+    """Whether ``path`` is an SSP package (a zip with a SystemStructure.ssd): an earlier
+    export-ssp output, which may be replaced."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            return SSD_NAME in z.namelist()
+    except (OSError, zipfile.BadZipFile, ValueError):
+        return False
+
+
+def write_ssp(params: dict, fmu, out, source: str = "", component: str = "vehicle", force: bool = False) -> dict:
     """Write the zipped SSP ``out`` (see the module doc) atomically; returns what is in it."""
     fmu, out = Path(fmu), Path(out)
     check_fmu(fmu)
-    if out.suffix.lower() != ".ssp":
-        raise InputError(f"--out {out}: an SSP package's name ends in .ssp")
-    if out.is_dir():
-        raise InputError(f"--out {out}: is a folder")
     if out.resolve() == fmu.resolve():
         raise InputError(f"--out {out}: is the FMU")
+    # new, or an earlier SSP package (any other file only with force); not below a file
+    check_out_file(out, ".ssp", is_ssp, force, inputs=[source] if source else [])
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", component):
         raise InputError(f"--component {component!r}: a name of letters, digits and _")
     fmu_entry = f"resources/{fmu.name}"
@@ -272,16 +280,13 @@ def write_ssp(params: dict, fmu, out, source: str = "", component: str = "vehicl
     ssv = ssv_text(params, fmu, name="parameters", description=f"parameters of {component}" +
                    (f" from {Path(source).name}" if source else ""))
     ssd = ssd_text(fmu, fmu_entry, ssv_entry, component)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    try:
+
+    def fill(tmp):
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
             z.writestr(SSD_NAME, ssd)
             z.write(fmu, fmu_entry)
             z.writestr(ssv_entry, ssv)
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+
+    write_file(out, fill)  # a temporary next to it, renamed into place (tvharness.outdir)
     return {"ssd": SSD_NAME, "fmu": fmu_entry, "ssv": ssv_entry, "parameters": dict(params), "component": component,
             "bytes": out.stat().st_size}

@@ -11,7 +11,7 @@ from ..fmu import Fmu, describe_me
 from ..linearize import (MAX_DT, MAX_SETTLE, check_discretization, envelope_warnings, linearize, operating_point,
                          plot_eigenvalues, report_text, steady_state, to_json)
 from ..outdir import write_folder
-from .args import fmu_parameters, parse_assignments, warn
+from .args import fmu_parameters, parse_assignments, say, warn
 
 #: --param's default: the lateral law without a yaw dead zone
 DEFAULT_PARAMS = "lateral_law=1"
@@ -62,7 +62,8 @@ def run(args) -> int:
                 raise InputError(f"--steady: give exactly the inputs {', '.join(model.input_names)} "
                                  f"(got {', '.join(steady) or 'none'})")
             ss = steady_state(fmu, steady["omega_L"], steady["omega_R"], params, args.settle,
-                              tuple(model.state_names))
+                              tuple(model.state_names),
+                              progress=lambda t, a, b: say(f"linearize: settling: simulated {t - a:.4g} of {b - a:.4g} s"))
             base = {**ss, **steady}
             for s in ("X", "Y", "psi"):
                 if s in base:
