@@ -375,7 +375,11 @@ def test_imu_log_of_two_rows_is_refused(tmp_path, capsys, fmu):
     meta["files"]["pro"]["path"] = str(DATA / meta["files"]["pro"]["path"])
     (tmp_path / "e.json").write_text(json.dumps(meta))
     refused(capsys, "validate", tmp_path / "e.json", "--fmu", fmu, "--out", tmp_path / "v", "--no-progress",
-            words=["at least 10 samples", "imu2.csv has 2"])
+            words=["imu2.csv:3:1: the IMU log has 2 sample(s)", "at least 10"])
+    meta["trajectory"], meta["reconstruction"] = "imu", {"method": "gyro"}  # no low-pass: the rest detection
+    (tmp_path / "e.json").write_text(json.dumps(meta))
+    refused(capsys, "validate", tmp_path / "e.json", "--fmu", fmu, "--out", tmp_path / "v", "--no-progress",
+            words=["the IMU log has 2 sample(s)"])
     imu, pro = borealtc_logs(tmp_path / "ICE", n_imu=2)
     refused(capsys, "import", "borealtc", imu, pro, "--out", tmp_path / "i.json", words=["2 rows", "at least 200"])
     assert not (tmp_path / "v").exists() and not (tmp_path / "i.json").exists()

@@ -84,9 +84,10 @@ _NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
 #: says it really is sampled that slowly: vehicle logs are sampled faster
 MS_AS_S_STEP = 1.0
 MS_AS_S_ROWS = 20
-#: the fewest IMU samples a low-pass filtered reconstruction takes (a 2nd-order zero-phase
-#: Butterworth filter pads 9 samples on each side)
-MIN_LOWPASS_SAMPLES = 10
+#: the fewest samples of an IMU log: the reconstruction's 5-sample moving averages and a
+#: 2nd-order zero-phase low-pass (which pads 9 samples on each side) need them
+MIN_IMU_SAMPLES = 10
+MIN_LOWPASS_SAMPLES = MIN_IMU_SAMPLES
 #: a measurement log that goes on this long past the last input row gets a warning
 PAST_INPUTS_S = 1.0
 #: the largest gyro bias that can be declared (rad/s): 2000 deg/s, the widest MEMS gyro range
@@ -761,6 +762,10 @@ class _Loader:
         if "imu" not in self.data:
             return None, True
         imu, spec = self.signals("imu", ("ax", "ay"), ("az", "gz"), lambda r: "gyro" if r == "gz" else "acceleration")
+        if len(imu.t) < MIN_IMU_SAMPLES:
+            raise ExperimentError(imu.file, len(imu.t) + 1, 1, f"the IMU log has {len(imu.t)} sample(s); an IMU log needs "
+                                                              f"at least {MIN_IMU_SAMPLES} (the reconstruction's moving "
+                                                              "averages and filters)")
         g = self.M.get(spec, "gravity", str, "included", where="imu")
         if g not in ("included", "removed"):
             raise self.M.err("gravity", f"imu.gravity must be 'included' or 'removed', got '{g}'")

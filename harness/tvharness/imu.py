@@ -50,6 +50,8 @@ def detect_stationary(t, acc, gyro=None, min_duration=0.2, k=6.0, floor_acc=0.05
     Returns (t_start, t_end).
     """
     t = np.asarray(t)
+    if len(t) < 10:
+        raise ValueError(f"the IMU log has {len(t)} samples: too few to find a rest window (at least 10)")
     n0 = max(int(np.searchsorted(t, t[0] + min_duration)), 5)
     chans = [(np.asarray(c), floor_acc) for c in acc]
     if gyro is not None:
