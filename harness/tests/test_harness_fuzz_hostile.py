@@ -362,7 +362,10 @@ def test_out_below_a_file_is_refused(tmp_path, capsys, fmu, pose_experiment):
                  ["import", "borealtc", imu, pro, "--out", below / "i.json"],
                  ["linearize", "--fmu", fmu, "--at", "u=0.1", "--out", below],
                  ["track", REPO / "paths" / "circle.toml", "--fmu", fmu, "--out", below],
-                 ["manoeuvres", "--fmu", fmu, "--out", below]):
+                 ["manoeuvres", "--fmu", fmu, "--out", below],
+                 ["generate", "--reference-model", "--out", below],
+                 ["export-ssp", "--params", tmp_path / "p.toml", "--fmu", fmu, "--out", below / "x.ssp"],
+                 ["crosscheck", "--fmu", fmu, "--fmu3", "none", "--out", below]):
         refused(capsys, *args, words=[why])
     assert afile.read_text() == "mine"
 

@@ -314,6 +314,8 @@ def _one_sweep(fmu: Path, n_cases: int, workers: int, seed: int, stepping: str) 
     parent = time.process_time() - self0  # this process: cases, rows, output (the workers: cpu)
     cpu = _children_cpu() - cpu0  # the pool's processes are joined when run_sweep returns
     others = max(0.0, (_machine_busy() - busy0) - (_own_cpu() - own0)) / wall
+    if res.interrupted:  # Ctrl-C or SIGTERM reached the sweep: the benchmark stops too
+        raise KeyboardInterrupt
     if res.n_failed or res.n_run != n_cases:
         raise RuntimeError(f"benchmark sweep: {res.n_failed} failed, {res.n_run}/{n_cases} run")
     return dict(wall=wall, cpu=cpu, steady=res.timeline["steady_rate"], ready=res.timeline["ready"], others=others,

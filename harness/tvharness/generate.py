@@ -37,6 +37,7 @@ from . import mpu6050
 from .compare import compare
 from .experiment import FORMAT, load_experiment
 from .metrics import trajectory_metrics
+from .outdir import check_parent
 from .refmodel import PAPER_PARAMETERS
 
 SEED = 20240517
@@ -136,6 +137,7 @@ def generate(out, model, model_label: str, seed: int = SEED, names=None, default
     :data:`tvharness.refmodel.PAPER_PARAMETERS`).  Returns the metadata paths."""
     defaults = PAPER_PARAMETERS if defaults is None else defaults
     out = Path(out)
+    check_parent(out)  # not below a file (an OutputError, exit 2)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     # The synthetic runs stand in for the paper's recorded ones: the virtual vehicle and
