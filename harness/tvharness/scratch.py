@@ -151,18 +151,23 @@ def _owner_gone(d: Path) -> bool:
     return not _pid_running(int(m.group(1)))
 
 
+def legacy_base() -> Path:
+    """Where the sweep kept its scratch folders before this module (``run-<pid>-...``)."""
+    return base().with_name(base().name.replace("tvharness-", "tvharness-sweep-", 1))
+
+
 def clean_stale() -> list[Path]:
-    """Remove the owner folders (and older scratch folders) under :func:`base` whose
-    process is gone; returns them."""
+    """Remove the owner folders under :func:`base` (and the sweep's older scratch folders
+    under :func:`legacy_base`) whose process is gone; returns them."""
     removed = []
-    b = base()
-    if not b.is_dir():
-        return removed
-    for d in b.iterdir():
-        if d.is_dir() and _owner_gone(d):
-            shutil.rmtree(d, ignore_errors=True)
-            if not d.exists():
-                removed.append(d)
+    for b in (base(), legacy_base()):
+        if not b.is_dir():
+            continue
+        for d in b.iterdir():
+            if d.is_dir() and _owner_gone(d):
+                shutil.rmtree(d, ignore_errors=True)
+                if not d.exists():
+                    removed.append(d)
     return removed
 
 
