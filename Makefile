@@ -29,9 +29,9 @@ $(shell mkdir -p target && touch $(START))
 endif
 
 .PHONY: all fmu venv manoeuvres report borealtc calibrate track experiments test sysdeps test-rust test-python sanitize conformance-long bench clean fmi-sim dist
-.PHONY: dist-win64 fmu-win64 win64-toolchain win64-sysdeps test-win64 long-studies
+.PHONY: dist-win64 fmu-win64 win64-toolchain win64-sysdeps test-win64 test-platforms long-studies fmu-and-venv
 
-all: $(FMU) manoeuvres report borealtc calibrate track
+all: fmu-and-venv manoeuvres report borealtc calibrate track
 	@for f in $(OUTPUTS); do \
 	  if [ ! -e "$$f" ]; then echo "make: $$f: not made"; \
 	  elif [ "$$f" -nt $(START) ]; then echo "make: $$f: built"; else echo "make: $$f: up to date"; fi; \
@@ -49,6 +49,11 @@ FMU_PLATFORMS := target/fmu-platforms
 # the packager itself is a debug build: the release profile (fat LTO, one codegen unit) is for the
 # model's library, which the packager builds (`cargo build --release`)
 PACKAGE_FMU   := $(CARGO) run --locked -p fmu-tools --bin package-fmu --
+
+# The FMU (cargo) and the venv (pip) at once: two jobs waiting on different things (about a minute
+# less in a fresh clone); their progress lines interleave.
+fmu-and-venv:
+	@$(MAKE) --no-print-directory -j2 $(FMU) $(STAMP)
 
 fmu: $(FMU) $(FEEDTHROUGH)
 	@echo "fmu: $(FMU) has binaries for: $$(cat $(FMU_PLATFORMS))"
@@ -154,7 +159,12 @@ experiments: $(FMU) venv
 long-studies:
 
 # --- tests -----------------------------------------------------------------
-test: sysdeps win64-sysdeps test-rust test-python sanitize test-win64
+test: sysdeps win64-sysdeps test-platforms test-rust test-python sanitize test-win64
+
+# Every platform whose toolchain make test could install goes into the FMU before the tests run
+# (tests/test_fmu_win64.py checks the win64 binary inside it; test-win64 runs it under Wine).
+test-platforms: win64-sysdeps
+	@$(MAKE) --no-print-directory dist-win64
 
 # System packages the tests need: libclang (bindgen in the `fmi` crate, the
 # third-party Rust importer) and valgrind (memcheck of the C API). Installed
@@ -201,7 +211,7 @@ conformance-long: $(FMU) venv
 win64-sysdeps:
 	@if [ "$(WIN64)" = no ]; then echo "win64: WIN64=no, the Windows part is skipped"; exit 0; fi; \
 	tools/win64/install-toolchain.sh; rc=$$?; \
-	if [ $$rc = 3 ]; then echo "win64: SKIPPED: the Windows toolchain cannot be installed here; make test runs linux64 only"; exit 0; fi; \
+	if [ $$rc = 3 ]; then echo "win64: SKIPPED: the Windows toolchain cannot be installed here (linux64 only)"; exit 0; fi; \
 	exit $$rc
 
 # The win64 binary under Wine against the linux64 binary of the same FMU

@@ -1,7 +1,8 @@
 //! Exact derivatives (issue 11 item 3, model side): the forward-mode
 //! `A, B, C, D` and directional derivatives of `model::deriv` against
 //! central differences at random points of the envelope |omega| <= 20 rad/s,
-//! for both lateral laws, both traction laws, coupling on and off; and with
+//! for both lateral laws, both traction laws, coupling on and off, the track
+//! and the wheel contact (lateral law 1); and with
 //! the stiction modes frozen (`model::hybrid`).
 //!
 //! Central differences are Richardson-extrapolated (steps h and h/2); an
@@ -39,7 +40,7 @@ fn point(g: &mut Rng) -> (State, [f64; 2]) {
     (x, [20.0 * g.uni(), 20.0 * g.uni()])
 }
 
-/// The 6 derivatives and 13 outputs as one vector.
+/// The 6 derivatives and the outputs as one vector.
 type Eval<'a> = dyn Fn(&State, [f64; 2]) -> [f64; N_STATES + N_OUTPUTS] + 'a;
 
 fn full(c: &Consts, frozen: Option<Modes>) -> impl Fn(&State, [f64; 2]) -> [f64; N_STATES + N_OUTPUTS] + '_ {
@@ -48,12 +49,9 @@ fn full(c: &Consts, frozen: Option<Modes>) -> impl Fn(&State, [f64; 2]) -> [f64;
             None => rhs::eval(c, x, om).map_sig(),
             Some(m) => hybrid::rhs_frozen(c, x, om, &m),
         };
-        let y = [
-            x[0], x[1], x[2], x[3], x[4], x[5], s.ax, s.ay, s.slip_l, s.slip_r, s.f_tl, s.f_tr, s.d_s,
-        ];
         let mut o = [0.0; N_STATES + N_OUTPUTS];
         o[..6].copy_from_slice(&d);
-        o[6..].copy_from_slice(&y);
+        o[6..].copy_from_slice(&deriv::outputs_of(x, &s));
         o
     }
 }
@@ -131,12 +129,17 @@ fn check_point(f: &Eval<'_>, lin: &deriv::Linearization, x: &State, om: [f64; 2]
 
 fn configs() -> Vec<(String, Options)> {
     let mut v = vec![];
-    for lateral_law in [LateralLaw::Coulomb, LateralLaw::ShearDisplacement] {
+    let laws = [
+        (LateralLaw::Coulomb, Contact::Track),
+        (LateralLaw::ShearDisplacement, Contact::Track),
+        (LateralLaw::ShearDisplacement, Contact::Wheels),
+    ];
+    for (lateral_law, contact) in laws {
         for traction_law in [TractionLaw::JanosiHanamoto, TractionLaw::AsPrinted] {
             for coupling in [true, false] {
                 v.push((
-                    format!("{lateral_law:?}/{traction_law:?}/coupling {coupling}"),
-                    Options { lateral_law, traction_law, coupling, ..Options::default() },
+                    format!("{lateral_law:?}/{contact:?}/{traction_law:?}/coupling {coupling}"),
+                    Options { lateral_law, traction_law, coupling, contact, ..Options::default() },
                 ));
             }
         }
