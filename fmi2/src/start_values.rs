@@ -230,7 +230,7 @@ fn check_values_guid(guid: &str, base: &str, values: &[(&'static Variable, Value
     let want = values_guid(base, values);
     if guid != want {
         return Err(format!(
-            "its values give the GUID {want}, but its guid is {guid}: a start value was changed after the export              (the GUID covers every value, to the last bit); export the calibrated FMU again"
+            "its values give the GUID {want}, but its guid is {guid}: a start value was changed after the export (the GUID covers every value, to the last bit); export the calibrated FMU again"
         ));
     }
     Ok(())

@@ -207,7 +207,8 @@ def check_targets(params_path, out: Path, fmu: Path, force: bool) -> None:
     calibrated FMU (an InputError otherwise)."""
     if out.resolve() == fmu.resolve():
         raise InputError(f"--out {out}: is the plain FMU itself; write the calibrated one elsewhere")
-    check_out_file(out, ".fmu", is_calibrated_fmu, force, inputs=[params_path])
+    check_out_file(out, ".fmu", is_calibrated_fmu, force, inputs=[params_path],
+                   ours="a calibrated FMU (an earlier output of export-fmu)")
 
 
 def export_fmu(params_path, out, fmu="dist/TrackedVehicle.fmu", check: bool = True, force: bool = False,

@@ -170,11 +170,13 @@ def write_folder(out, command: str, fill, inputs=()) -> Path:
     return res
 
 
-def check_out_file(out, suffix: str, is_ours=None, force: bool = False, inputs=(), what: str = "--out") -> Path:
+def check_out_file(out, suffix: str, is_ours=None, force: bool = False, inputs=(), what: str = "--out",
+                   ours: str = "an earlier output of this command") -> Path:
     """The resolved ``out`` when a command may write its single output file there (an
     ``.fmu``, an ``.ssp``): its name ends in ``suffix``; not a folder, not below a file, not
     an input; an existing file only when ``is_ours(path)`` says it is an earlier output of
-    the command, or with ``force``. :class:`OutputError` otherwise."""
+    the command (``ours`` names it in the message), or with ``force``. :class:`OutputError`
+    otherwise."""
     out = Path(out)
     if out.suffix.lower() != suffix:
         raise OutputError(f"{what} {out}: the file name must end in {suffix}")
@@ -185,7 +187,7 @@ def check_out_file(out, suffix: str, is_ours=None, force: bool = False, inputs=(
     if out.is_dir():
         raise OutputError(f"{what} {out}: is a folder")
     if (out.exists() or out.is_symlink()) and not force and not (is_ours is not None and is_ours(out)):
-        raise OutputError(f"{what} {out}: exists and is not an earlier output of this command; refusing to replace "
+        raise OutputError(f"{what} {out}: exists and is not {ours}; refusing to replace "
                           "it (choose another name, or --force to replace it)")
     return res
 
