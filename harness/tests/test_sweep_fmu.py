@@ -218,7 +218,7 @@ def test_a_stopped_parent_leaves_no_worker_and_no_temporary_folder(tmp_path, fmu
     kept = sw.read_results(out)
     n_total = sw.load_spec(spec_file).n_cases()
     assert 4 <= len(kept) < n_total
-    scratch = tmp_path / f"tvharness-sweep-{os.getuid()}"
+    scratch = tmp_path / f"tvharness-{os.getuid()}"  # tvharness.scratch.base()
     left = [p for p in scratch.iterdir()] if scratch.exists() else []
     if sig == signal.SIGKILL:
         assert left, "a SIGKILLed sweep cannot clean up: its folder is there until the next run"
@@ -394,9 +394,9 @@ def test_every_bad_input_is_a_message_with_exit_2(tmp_path, fmu, cli):
         ((spec, "--fmu", tmp_path / "notzip.fmu"), "not a readable FMU"),
         ((spec, "--fmu", tmp_path / "none.fmu"), "not found"),
         ((tmp_path / "none.toml", "--fmu", fmu), "not found"),
-        ((tmp_path / "bad.toml", "--fmu", fmu), "not valid TOML"),
-        ((tmp_path / "dup.toml", "--fmu", fmu), "not valid TOML"),
-        ((tmp_path / "bad.json", "--fmu", fmu), "not valid JSON"),
+        ((tmp_path / "bad.toml", "--fmu", fmu), "invalid TOML"),
+        ((tmp_path / "dup.toml", "--fmu", fmu), "invalid TOML"),
+        ((tmp_path / "bad.json", "--fmu", fmu), "invalid JSON"),
         ((tmp_path / "exp.toml", "--fmu", fmu), "nowhere.json: experiment file not found"),
         ((spec, "--fmu", fmu, "--workers", "-1"), "--workers"),
         ((spec, "--fmu", fmu, "--chunk-size", "0"), "--chunk-size"),

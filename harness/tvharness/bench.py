@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import json
 import shutil
 import os
 import platform
@@ -46,6 +45,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from . import textio
 from . import refmodel
 from . import sweep as sw
 from .fmu import FmuRunner, Plan
@@ -314,6 +314,8 @@ def _one_sweep(fmu: Path, n_cases: int, workers: int, seed: int, stepping: str) 
     parent = time.process_time() - self0  # this process: cases, rows, output (the workers: cpu)
     cpu = _children_cpu() - cpu0  # the pool's processes are joined when run_sweep returns
     others = max(0.0, (_machine_busy() - busy0) - (_own_cpu() - own0)) / wall
+    if res.interrupted:  # Ctrl-C or SIGTERM reached the sweep: the benchmark stops too
+        raise KeyboardInterrupt
     if res.n_failed or res.n_run != n_cases:
         raise RuntimeError(f"benchmark sweep: {res.n_failed} failed, {res.n_run}/{n_cases} run")
     return dict(wall=wall, cpu=cpu, steady=res.timeline["steady_rate"], ready=res.timeline["ready"], others=others,
@@ -359,7 +361,7 @@ def cli_sweeps(fmu: Path, n_cases: int, other: Path, workers=(1, 2), repeats: in
         spec = Path(d) / "bench.json"
         defn = bench_definition(n_cases, seed)
         del defn["sweep"]["stepping"]  # an older harness may not know the key
-        spec.write_text(json.dumps(defn))
+        textio.write_json(spec, defn)
         for r in range(repeats):
             for (lbl, w) in runs:
                 out = Path(d) / f"{lbl}-{w}-{r}.parquet"

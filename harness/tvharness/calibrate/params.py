@@ -17,13 +17,14 @@ from __future__ import annotations
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError
+from .. import textio
+from ..errors import ExperimentError, InputError
 from ..fmu.variables import parameters as fmu_parameter_table
 from ..ssp import check_units, read_ssv
+from . import params_schema
 from .spec import RUN_PARAMETERS
 
 FORMAT = "tvharness-params/1"
@@ -115,15 +116,9 @@ class ParamsFile:
 
 def _read_toml(path: Path) -> dict:
     try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except OSError as e:
-        raise InputError(f"--params {path}: cannot read it ({e.strerror or e})") from None
-    except UnicodeDecodeError:
-        raise InputError(f"--params {path}: not UTF-8 text") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"--params {path}: invalid TOML: {e}") from None
+        return textio.load_document(path, "parameter file", "toml")[0]
+    except ExperimentError as e:
+        raise InputError(f"--params {e}") from None
 
 
 def _read_ssv(path: Path) -> dict:
@@ -146,6 +141,7 @@ def load_params(path, fmu=None) -> ParamsFile:
     params = data.get("parameters")
     if not isinstance(params, dict):
         raise InputError(f"--params {path}: no [parameters] table")
+    params_schema.check(path, data)  # every other table's types: no reader meets a wrong one
     for k, v in params.items():
         if k in RUN_PARAMETERS:
             raise InputError(f"--params {path}: [parameters] {k} describes one run, not the vehicle; remove it")

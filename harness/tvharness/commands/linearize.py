@@ -1,16 +1,17 @@
 """``tvharness linearize``: A, B, C, D at an operating point and the ZOH A_d, B_d."""
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
 
+from .. import textio
 from ..errors import InputError
 from ..fmu import Fmu, describe_me
-from ..linearize import linearize, operating_point, plot_eigenvalues, report_text, steady_state, to_json
+from ..linearize import (MAX_DT, MAX_SETTLE, check_discretization, envelope_warnings, linearize, operating_point,
+                         plot_eigenvalues, report_text, steady_state, to_json)
 from ..outdir import write_folder
-from .args import fmu_parameters, parse_assignments, warn
+from .args import fmu_parameters, parse_assignments, say, warn
 
 #: --param's default: the lateral law without a yaw dead zone
 DEFAULT_PARAMS = "lateral_law=1"
@@ -41,10 +42,11 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    if not (math.isfinite(args.dt) and args.dt > 0):
-        raise InputError(f"--dt {args.dt}: the sample time must be a finite number > 0")
-    if not (math.isfinite(args.settle) and args.settle > 0):
-        raise InputError(f"--settle {args.settle}: must be a finite number of seconds > 0")
+    if not (math.isfinite(args.dt) and 0 < args.dt <= MAX_DT):
+        raise InputError(f"--dt {args.dt}: the sample time must be a number of seconds in (0, {MAX_DT:g}]")
+    if not (math.isfinite(args.settle) and 0 < args.settle <= MAX_SETTLE):
+        raise InputError(f"--settle {args.settle}: must be a number of seconds in (0, {MAX_SETTLE:g}] (the "
+                         "velocities settle within seconds)")
     at = parse_assignments(args.at, "--at")
     steady = parse_assignments(args.steady, "--steady")
     if not at and not steady:
@@ -60,7 +62,8 @@ def run(args) -> int:
                 raise InputError(f"--steady: give exactly the inputs {', '.join(model.input_names)} "
                                  f"(got {', '.join(steady) or 'none'})")
             ss = steady_state(fmu, steady["omega_L"], steady["omega_R"], params, args.settle,
-                              tuple(model.state_names))
+                              tuple(model.state_names),
+                              progress=lambda t, a, b: say(f"linearize: settling: simulated {t - a:.4g} of {b - a:.4g} s"))
             base = {**ss, **steady}
             for s in ("X", "Y", "psi"):
                 if s in base:
@@ -73,12 +76,13 @@ def run(args) -> int:
             how += "the given point " + ", ".join(f"{k} = {v:g}" for k, v in at.items())
         x, u = operating_point(model, at, base)
         lin = linearize(model, x, u, how)
+        lin.warnings += envelope_warnings(fmu.variables, lin)
+    check_discretization(lin, args.dt)
     text = report_text(lin, args.dt)
 
     def fill(tmp: Path):
         (tmp / "linearization.md").write_text(text, encoding="utf-8")
-        (tmp / "linearization.json").write_text(json.dumps(to_json(lin, args.dt), indent=1) + "\n",
-                                                encoding="utf-8")
+        textio.write_json(tmp / "linearization.json", to_json(lin, args.dt))
         plot_eigenvalues(tmp / "eigenvalues.png", lin, args.dt)
 
     write_folder(args.out, "linearize", fill, inputs=[args.fmu] + ([args.params] if args.params else []))

@@ -9,13 +9,11 @@ list of 3 million cases.
 """
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import math
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
@@ -23,6 +21,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from .. import experiment as hx
+from .. import textio
 from ..errors import ExperimentError
 from ..fmu import plan as make_plan
 from ..fmu.variables import read_description
@@ -31,6 +30,9 @@ from ..manoeuvres import manoeuvre, manoeuvre_names
 INPUTS = ("omega_L", "omega_R")
 DEFAULT_DURATION = 10.0
 DEFAULT_COMM_STEP = 0.01
+#: the wall seconds a case may take when the definition and --case-timeout say nothing: a
+#: case takes milliseconds, so 300 s only stops one that crawls (e.g. h_max = 1e-7)
+DEFAULT_CASE_TIMEOUT = 300.0
 STEPPINGS = ("segments", "comm_step")
 
 # Limits, checked before any case is made (docs/sweep.md).
@@ -265,12 +267,11 @@ def load_experiment(path: str | os.PathLike, name: str | None = None):
         if name:
             e.name = name
         return e
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = [(i, r) for i, r in enumerate(csv.reader(f), 1)
-                    if r and not r[0].lstrip().startswith("#")]
-    except (OSError, UnicodeDecodeError, csv.Error) as err:
-        raise SweepError(f"{path}: {err}") from None
+    try:  # a byte-order mark, blank lines, comments, a 2 MB cell: tvharness.textio
+        rows = [(i, r) for i, r in textio.csv_rows(path, textio.read_text(path, "experiment file"), comments=True)
+                if any(c.strip() for c in r)]
+    except ExperimentError as err:
+        raise SweepError(str(err)) from None
     if not rows:
         raise SweepError(f"{path}: empty experiment file")
     header = [h.strip() for h in rows[0][1]]
@@ -432,7 +433,14 @@ class SweepSpec:
     chunk_size: int | None = None
     case_timeout: float | None = None
     stepping: str = "segments"
+    #: the definition file it was read from (for the output's record; None when made in Python)
+    source: str | None = field(default=None, compare=False)
     _space: tuple | None = field(default=None, init=False, repr=False, compare=False)
+
+    @property
+    def timeout(self) -> float:
+        """The wall seconds a case may take: ``case_timeout``, else :data:`DEFAULT_CASE_TIMEOUT`."""
+        return DEFAULT_CASE_TIMEOUT if self.case_timeout is None else self.case_timeout
 
     def __setattr__(self, name, value):  # a changed definition has a new case space
         if name != "_space":
@@ -688,40 +696,17 @@ def _experiments_section(exps: dict, base_dir: Path, combos: list) -> list:
     return [ExperimentRun.of(e) for e in loaded]
 
 
-def _no_duplicates(pairs):
-    out = {}
-    for k, v in pairs:
-        if k in out:
-            raise SweepError(f"duplicate key {k!r}")
-        out[k] = v
-    return out
-
-
 def read_definition(path: str | os.PathLike) -> dict:
-    """The dict of a sweep file (``.json``, else TOML); a SweepError names the file (and the
-    line and column of a syntax error)."""
+    """The dict of a sweep file (``.json``, else TOML; UTF-8 with or without a byte-order mark,
+    nested at most :data:`tvharness.textio.MAX_DEPTH` levels); a SweepError names the file
+    (and the line and column of a syntax error)."""
     path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        raise SweepError(f"{path}: sweep definition not found")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SweepError(f"{path}: sweep definition not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SweepError(f"{path}: cannot read the sweep definition ({e})") from None
-    if path.suffix == ".json":
-        try:
-            return json.loads(text, object_pairs_hook=_no_duplicates)
-        except json.JSONDecodeError as e:
-            raise SweepError(f"{path}:{e.lineno}:{e.colno}: not valid JSON: {e.msg}") from None
-        except SweepError as e:
-            raise SweepError(f"{path}: {e}") from None
-        except RecursionError:
-            raise SweepError(f"{path}: JSON nested too deeply") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise SweepError(f"{path}: not valid TOML: {e}") from None
-    except RecursionError:
-        raise SweepError(f"{path}: TOML nested too deeply") from None
+        return textio.load_document(path, "sweep definition", "json" if path.suffix == ".json" else "toml")[0]
+    except ExperimentError as e:
+        raise SweepError(str(e)) from None
 
 
 def load_spec(path: str | os.PathLike, fmu: str | os.PathLike | None = None, **overrides) -> SweepSpec:
@@ -736,6 +721,7 @@ def load_spec(path: str | os.PathLike, fmu: str | os.PathLike | None = None, **o
         spec = parse_spec(data, base_dir=path.parent)
     except SweepError as e:
         raise SweepError(f"{path}: {e}") from None
+    spec.source = str(path)
     if fmu is not None:
         check_spec(spec, fmu, where=str(path))
     return spec

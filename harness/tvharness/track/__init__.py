@@ -25,6 +25,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..fmu import BadFmuError, Fmu, check_fmu, describe_me
 from ..fmu.variables import check_parameters
+from .envelope import check_limits
 from .kinematic import KinematicModel
 from .loop import run_closed_loop
 from .mpc import Mpc, choose_substeps
@@ -85,6 +86,7 @@ def track(specs, fmu, controllers=("mpc", "pp"), params=None, mpc_over=None, pp_
     paths = at_speeds(_load_paths(specs), speeds)
     fp = Path(fmu)
     desc = check_fmu(fp)
+    check_limits(paths, desc.variables)  # inside the FMU's declared input range (issue 20)
     try:
         desc.require_cosim()
     except BadFmuError as e:
