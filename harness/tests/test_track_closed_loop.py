@@ -383,7 +383,7 @@ def test_track_study_writes_the_table_with_the_best_kinematic_candidate(fmu, tmp
 @pytest.mark.parametrize("plant,extra,message", [
     ("paper", [], "--plant 'paper': give NAME=PARAMS_FILE"),
     ("a b={pf}", [], "must be letters, digits"),
-    ("x={missing}", [], "cannot read it"),
+    ("x={missing}", [], "cannot read the parameter file"),
     ("x={nobl}", [], "has no [baselines] B_eff"),
     ("x={pf}", ["--b-eff", ""], "--b-eff: give at least one candidate"),
     ("x={pf}", ["--b-eff", "plant,plant"], "a candidate given twice"),

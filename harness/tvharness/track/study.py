@@ -10,11 +10,11 @@ per plant the track report of the runs in the table (:mod:`.report`).
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .. import textio
 from . import report as track_report
 from . import KinematicSpec, track
 from .report import TARGET_KINEMATIC_RATIO, TARGET_KINEMATIC_SPEED
@@ -242,6 +242,5 @@ def write_study(tmp: Path, cells, meta) -> str:
     md = markdown(cells, meta)
     (tmp / "table.md").write_text(md, encoding="utf-8")
     plot(tmp / "rmse_vs_speed.png", cells)
-    (tmp / "summary.json").write_text(json.dumps(summary(cells, meta), indent=1, default=float) + "\n",
-                                      encoding="utf-8")
+    textio.write_json(tmp / "summary.json", summary(cells, meta))  # strict: NaN and infinities null
     return md
