@@ -428,6 +428,19 @@ def test_import_clocks_that_look_wrong_are_refused_unless_force(tmp_path, capsys
     assert code == EXIT_OK and out.exists() and f"warning: --force: " in err, err
 
 
+@pytest.mark.parametrize("log", ["imu", "pro"])
+def test_import_a_damaged_time_cell_is_refused_even_with_force(tmp_path, capsys, log):
+    """A huge jump between two rows (the fuzzer's -1e300 in the first time cell made the grids over
+    the span exhaust memory): exit 2 naming the rows, with or without --force, nothing written."""
+    imu, pro = borealtc_logs(tmp_path / "ICE")
+    cell({"imu": imu, "pro": pro}[log], 2, 1, "-1e300")
+    out = tmp_path / "i.json"
+    for extra in ((), ("--force",)):
+        refused(capsys, "import", "borealtc", imu, pro, "--out", out, *extra,
+                words=[f"{log}_00.csv", "the time jumps by", "between rows 1 and 2", "damaged time cell"])
+    assert not out.exists()
+
+
 def test_linearize_alias_and_target_that_disagree_are_refused(tmp_path, capsys, fmu):
     refused(capsys, "linearize", "--fmu", fmu, "--at", "u=0.1,vx=0.2", "--out", tmp_path / "l",
             words=["u = 0.1 and vx = 0.2 name the same state"])

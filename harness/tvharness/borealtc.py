@@ -162,6 +162,8 @@ def read_log(path, columns) -> dict:
 MIN_IMU_ROWS, MIN_PRO_ROWS = 200, 10
 #: a log whose median time step is at least this long (s) is not a BorealTC log in seconds
 SLOW_STEP_S = 1.0
+#: the largest time step between two rows of a log (s): beyond it a time cell is damaged
+MAX_GAP_S = 3600.0
 #: the logs must share at least this share of the shorter one's time span
 MIN_OVERLAP = 0.5
 
@@ -174,6 +176,12 @@ def check_clocks(imu: dict, pro: dict, paths, force: bool = False) -> list[str]:
         if len(log["time"]) < n_min:
             raise InputError(f"{p}: {len(log['time'])} rows; a run needs at least {MIN_IMU_ROWS} IMU and "
                              f"{MIN_PRO_ROWS} wheel-log rows")
+    for log, p in ((imu, paths[0]), (pro, paths[1])):
+        steps = np.diff(log["time"])
+        k = int(np.argmax(np.abs(steps)))
+        if abs(steps[k]) > MAX_GAP_S:  # never forced: the grids over the span would not fit in memory
+            raise InputError(f"{p}: the time jumps by {steps[k]:.6g} s between rows {k + 1} and {k + 2} of the "
+                             f"data (more than {MAX_GAP_S:g} s): a damaged time cell? (nothing written)")
     doubts = []
     for log, p in ((imu, paths[0]), (pro, paths[1])):
         dt = float(np.median(np.diff(log["time"])))
