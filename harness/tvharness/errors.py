@@ -45,6 +45,8 @@ class ExperimentError(InputError):
 
     def __str__(self) -> str:
         col = f" (column '{self.column_name}')" if self.column_name else ""
+        if self.line <= 0:  # the whole file (missing, unreadable): no position to give
+            return f"{self.path}: {self.message}{col}"
         return f"{self.path}:{self.line}:{self.column}: {self.message}{col}"
 
 
