@@ -118,10 +118,12 @@ def test_the_multi_start_table_shows_where_each_start_ended(runs, fmu_path):
     assert len(starts) == 2 and all(set(st["end"]) == {"mu_y", "k_y"} for st in starts)
     assert all(st["end"] != st["start"] for st in starts)  # each start moved
     best = min(starts, key=lambda st: st["cost"])
-    fitted = {k: v["value"] for k, v in s["parameters"].items()}
-    # the result is the best point evaluated: the best start's end, or a point of its last Jacobian
-    # (one forward-difference step away, 1 % in log space)
-    assert best["end"] == pytest.approx(fitted, rel=0.011)
+    fitted = {k: v["value"] for k, v in s["parameters"].items() if v["status"] == "identified"}
+    # the result is the best point evaluated: the best start's end (or, after refits -- the prior's
+    # weight estimated, an unidentified parameter fixed -- the last refit's end), or a point of its last
+    # Jacobian (one forward-difference step away, 1 % in log space)
+    end = s["refits"][-1]["end"] if s["refits"] else best["end"]
+    assert fitted and {k: end[k] for k in fitted} == pytest.approx(fitted, rel=0.011)
     page = (runs / "two" / "report.html").read_text()
     table = page.split("<h3>Starts</h3>", 1)[1].split("</table>", 1)[0]
     assert "<th>end point</th>" in table and "(best)" in table

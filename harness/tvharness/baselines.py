@@ -17,8 +17,11 @@ surface speeds ``v_L``, ``v_R`` (m/s):
   acceleration ``a_y = v_x omega + x_ICR d(omega)/dt`` (linear least squares); it is
   scored on ``a_y`` too.
 
-None of them predicts a force, so none predicts the motor currents; the FMU does
-(through the fitted current model). :func:`score` computes, per run and model: yaw-rate
+None of them predicts a force, so none predicts the motor currents; the FMU does (its own
+outputs ``current_L``, ``current_R`` when it has them, else through the fitted current model).
+What a user would pick for the currents instead is the kinematic regression
+``current regression``: per side ``I = a + b |v_side| + c |v_R - v_L|`` (three terms, linear least
+squares on the training runs; :func:`fit_current_regression`). :func:`score` computes, per run and model: yaw-rate
 RMSE, heading RMSE and final heading error (the heading as its change from the first
 grid point, **never wrapped**: a model that turns one revolution too many is 2 pi off),
 a_y RMSE, and motor-current RMSE and R^2 where the model predicts currents.
@@ -100,11 +103,43 @@ def icr(run, p: dict) -> dict:
             "ay": np.interp(run.t, tf, vx * w + p["x_ICR"] * wd)}
 
 
+def fit_current_regression(runs) -> dict | None:
+    """``{"L": (a, b, c), "R": (a, b, c)}`` of ``I = a + b |v_side| + c |v_R - v_L|`` per side by
+    linear least squares over ``runs`` (those with currents; None without any)."""
+    rows = {"L": ([], []), "R": ([], [])}
+    for r in runs:
+        if "current_L" not in r.meas:
+            continue
+        vl, vr = r.surface_speeds()
+        dv = np.abs(vr - vl)
+        for side, v in (("L", vl), ("R", vr)):
+            rows[side][0].append(np.column_stack([np.ones_like(v), np.abs(v), dv]))
+            rows[side][1].append(r.meas[f"current_{side}"])
+    if not rows["L"][0]:
+        return None
+    out = {}
+    for side, (A, y) in rows.items():
+        coef, *_ = np.linalg.lstsq(np.vstack(A), np.concatenate(y), rcond=None)
+        out[side] = tuple(float(x) for x in coef)
+    return out
+
+
+def current_regression(run, coef: dict) -> dict:
+    """The regression's currents on ``run`` (a prediction with currents only)."""
+    vl, vr = run.surface_speeds()
+    dv = np.abs(vr - vl)
+    return {f"current_{side}": coef[side][0] + coef[side][1] * np.abs(v) + coef[side][2] * dv
+            for side, v in (("L", vl), ("R", vr))}
+
+
 def fmu_prediction(sim: dict, current_model=None) -> dict:
-    """An FMU simulation (outputs on the grid) as a prediction to score."""
+    """An FMU simulation (outputs on the grid) as a prediction to score: its own currents when
+    it has them, else through ``current_model`` (a0, a1)."""
     out = {"yaw_rate": np.asarray(sim["yaw_rate"]), "psi": np.asarray(sim["psi"]) - sim["psi"][0],
            "ay": np.asarray(sim["ay"])}
-    if current_model is not None and "F_TL" in sim:
+    if "current_L" in sim and "current_R" in sim:
+        out["current_L"], out["current_R"] = np.asarray(sim["current_L"]), np.asarray(sim["current_R"])
+    elif current_model is not None and "F_TL" in sim:
         a0, a1 = current_model
         out["current_L"] = a0 + a1 * np.abs(sim["F_TL"])
         out["current_R"] = a0 + a1 * np.abs(sim["F_TR"])
@@ -122,7 +157,7 @@ def score(run, pred: dict) -> dict:
     m = run.meas
     out = {"rmse_yaw_rate": math.nan, "rmse_heading": math.nan, "final_heading_error": math.nan,
            "rmse_ay": math.nan, "rmse_current": math.nan, "r2_current": math.nan}
-    if "yaw_rate" in m:
+    if "yaw_rate" in m and "yaw_rate" in pred:
         out["rmse_yaw_rate"] = _rmse(pred["yaw_rate"] - m["yaw_rate"])
         e = pred["psi"] - m["heading"]
         out["rmse_heading"] = _rmse(e)
@@ -139,16 +174,17 @@ def score(run, pred: dict) -> dict:
 
 
 #: the models of the comparison, in the order of the report's columns
-MODELS = ("kinematic", "B_eff", "ICR", "FMU default", "FMU calibrated")
+MODELS = ("kinematic", "B_eff", "ICR", "current regression", "FMU default", "FMU calibrated")
 METRICS = ("rmse_yaw_rate", "rmse_heading", "final_heading_error", "rmse_ay", "rmse_current", "r2_current")
 METRIC_UNITS = {"rmse_yaw_rate": "rad/s", "rmse_heading": "rad", "final_heading_error": "rad",
                 "rmse_ay": "m/s^2", "rmse_current": "A", "r2_current": "1"}
 
 
 def fit_baselines(train) -> dict:
-    """The kinematic baselines fitted on the training runs."""
+    """The kinematic baselines fitted on the training runs (the current regression: None when
+    they have no currents)."""
     beff = fit_beff(train)
-    return {"B_eff": beff, "icr": fit_icr(train, beff)}
+    return {"B_eff": beff, "icr": fit_icr(train, beff), "current_regression": fit_current_regression(train)}
 
 
 def baseline_predictions(run, B: float, fitted: dict) -> dict:
@@ -157,4 +193,6 @@ def baseline_predictions(run, B: float, fitted: dict) -> dict:
     if math.isfinite(fitted.get("B_eff", math.nan)):
         out["B_eff"] = kinematic(run, fitted["B_eff"])
         out["ICR"] = icr(run, fitted["icr"])
+    if fitted.get("current_regression") and "current_L" in run.meas:
+        out["current regression"] = current_regression(run, fitted["current_regression"])
     return out

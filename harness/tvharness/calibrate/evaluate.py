@@ -175,3 +175,40 @@ class Evaluator:
             self._runner.close()
             self._runner = None
         self._scratch.close()
+
+
+class InProcess:
+    """The :class:`Evaluator`'s interface on an FMU instance that exists already (a worker's,
+    running one cross-validation fold): every task in this process."""
+
+    where = "this process"
+
+    def __init__(self, runner: FmuRunner, runs: list, outputs, on_done=None):
+        self.job = CalibJob(list(runs), tuple(outputs), "")
+        self._runner = runner
+        self.on_done = on_done
+        self.n_sims = 0
+        self.n_failed = 0
+
+    def run(self, tasks) -> list:
+        out = []
+        for k, p, o in tasks:
+            res = simulate_task(self._runner, self.job.runs[k], p, o, self.job.outputs)
+            self.n_sims += 1
+            self.n_failed += isinstance(res, str)
+            out.append(res)
+        if self.on_done is not None:
+            self.on_done(len(tasks))
+        return out
+
+    run_here = run
+
+    @property
+    def runner(self) -> FmuRunner:
+        return self._runner
+
+    def close(self, graceful: bool = True) -> None:
+        pass
+
+    def close_all(self) -> None:
+        pass

@@ -87,7 +87,11 @@ def targets(ctx) -> dict:
             "ratio_to_B_eff": ratio, "target_ratio": TARGET_RATIO,
             "yaw_target_met": bool(math.isfinite(ratio) and ratio <= TARGET_RATIO),
             "no_dead_zone": bool(ctx["steady"]["passed"]),
-            "median_r2_current": r2, "pooled_r2_current": pooled_r2(ctx, test)}
+            "median_r2_current": r2, "pooled_r2_current": pooled_r2(ctx, test),
+            # the FMU's currents against the three-term kinematic regression fitted on the same runs
+            "median_rmse_current": {m: _median([sc[n].get(m, {}).get("rmse_current", math.nan) for n in test])
+                                    for m in ("FMU calibrated", "current regression")},
+            "current_model": "the FMU's own outputs" if ctx["own_currents"] else "I = a0 + a1 |F_T| (fitted)"}
 
 
 def pooled_r2(ctx, names) -> float:
@@ -109,21 +113,38 @@ def pooled_r2(ctx, names) -> float:
     return 1.0 - float(np.sum((P - I) ** 2)) / ss if ss > 0 else math.nan
 
 
+def account_entry(a: dict) -> dict:
+    """One free parameter's [fitted] entry: an identified one's value, standard error and intervals
+    (posterior: the profile of prior and data; data alone; Wald), or an unidentified one's fixed value
+    and its data-alone interval (never printed as an estimate)."""
+    pr = a.get("prior")
+    d = {"status": "identified" if a.get("identified") else "unidentified"}
+    if a.get("identified"):
+        d.update(value=a["value"], std_error=a.get("std_error", math.nan),
+                 ci95=list(a.get("ci95", [math.nan, math.nan])),
+                 ci95_ends=list(a.get("ci95_ends", ["", ""])), data_ci95=list(a.get("data_ci95", [math.nan, math.nan])),
+                 wald_ci95=list(a.get("wald_ci95", [math.nan, math.nan])),
+                 within_factor_3=bool(a.get("within_factor_3", False)))
+    else:
+        d.update(value=a["value"], fixed_at=a.get("fixed_at", ""), data_ci95=list(a.get("data_ci95", [math.nan, math.nan])),
+                 fit_value=a.get("fit_value", math.nan))
+    d.update(bounds=[a["lo"], a["hi"]], start=a["start"], unit=a.get("unit") or "",
+             at_bound=bool(a.get("at_bound", False)), shared=bool(a.get("shared", False)))
+    if pr is not None:
+        d.update(prior=pr.text(), prior_source=pr.source)
+    if a.get("notes"):
+        d["notes"] = list(a["notes"])
+    return d
+
+
 def _params_doc(ctx) -> tuple[dict, dict]:
     fit, spec, st = ctx["fit"], ctx["spec"], ctx["fit"].stats
     guid = fmu_guid(ctx["fmu"])
-    fitted = {}
-    for f in spec.free:
-        j = st["names"].index(f.name) if st.get("names") else None
-        se = st["std_error"][j] if j is not None else math.nan
-        ci = st["ci95"][j] if j is not None else (math.nan, math.nan)
-        fitted[f.name] = pfile.Inline(value=fit.theta[f.name], std_error=se, ci95=[ci[0], ci[1]],
-                                      bounds=[f.lo, f.hi], start=f.start, unit=f.unit or "",
-                                      at_bound=f.name in st.get("at_bound", []))
+    fitted = {n: pfile.Inline(account_entry(a)) for n, a in ctx["accounts"].items()}
     doc = {"format": pfile.FORMAT}
     doc["parameters"] = dict(sorted(ctx["param_file"].items()))
     doc["fitted"] = fitted
-    if fit.current_model is not None:
+    if fit.current_model is not None and not ctx["own_currents"]:
         doc["current_model"] = {"a0": fit.current_model[0], "a1": fit.current_model[1], "unit_a0": "A",
                                 "unit_a1": "A/N", "model": "I = a0 + a1 * |F_T| per track"}
     offs = {r.name: pfile.Inline(file=r.file_offsets.get("pro", sum(r.file_offsets.values())),
@@ -132,9 +153,14 @@ def _params_doc(ctx) -> tuple[dict, dict]:
     b = ctx["baselines"]
     doc["baselines"] = {"B": ctx["B"], "B_eff": b["B_eff"], "icr": pfile.Inline(b["icr"]),
                         "note": "kinematic models fitted on the same training runs (tvharness.baselines)"}
+    if b.get("current_regression"):
+        cr = b["current_regression"]
+        doc["baselines"]["current_regression"] = pfile.Inline(
+            model="I = a + b |v_side| + c |v_R - v_L| per side", L=list(cr["L"]), R=list(cr["R"]))
     corr = st.get("correlation") or []
     prov = {
-        "date": ctx["date"], "status": fit.status, "message": fit.message,
+        "date": ctx["date"], "status": ctx["status"], "fit_status": fit.status, "message": fit.message,
+        "identified": f"{len(ctx['identified'])} of {len(ctx['accounts'])}",
         "fmu": str(ctx["fmu"]), "fmu_guid": guid, "fmu_sha256": _sha(ctx["fmu"]),
         "spec": str(spec.path), "spec_sha256": _sha(spec.path),
         "objective": pfile.Inline(signals=dict(spec.objective), loss=spec.loss, f_scale=spec.f_scale,
@@ -149,8 +175,13 @@ def _params_doc(ctx) -> tuple[dict, dict]:
         "correlation": {"names": st.get("names", []), "matrix": [[round(x, 4) if math.isfinite(x) else x
                                                                  for x in row] for row in corr]},
         "autocorrelation_inflation": st.get("autocorrelation_inflation", math.nan),
+        "likelihood_scale": st.get("lambda", math.nan), "prior_weight": ctx["weight"].get("used", math.nan),
         "warnings": st.get("warnings", []),
     }
+    if ctx["multi"]:
+        prov.update(terrain_group=ctx["group"], shared=[n for n, a in ctx["accounts"].items() if a.get("shared")])
+    if ctx["terrain"]:
+        prov["terrain"] = ctx["terrain"]
     if not prov["test"]:
         del prov["test"]
     doc["provenance"] = prov
@@ -159,7 +190,9 @@ def _params_doc(ctx) -> tuple[dict, dict]:
              "[parameters] alone reproduces the calibrated model (start values over the FMU's);\n"
              "the other tables are results and provenance."),
         "parameters": "every parameter that differs from the FMU's start value (vehicle, fixed, fitted)",
-        "fitted": "standard errors from the Jacobian (inflated for autocorrelated residuals); 95 % = +-1.96 se",
+        "fitted": ("per free parameter: identified (ci95: the posterior profile likelihood's 95 % interval, prior and\n"
+                   "data; data_ci95: the data's alone; wald_ci95 and std_error: the Jacobian's, inflated for\n"
+                   "autocorrelated residuals) or unidentified (fixed at its prior median; never an estimate)"),
     }
     return doc, comments
 
@@ -310,9 +343,12 @@ def _html(ctx, summ, figs) -> str:
          "<meta name='viewport' content='width=device-width, initial-scale=1'>"
          "<title>TrackedVehicle calibration</title>", f"<style>{CSS}</style></head><body>",
          "<h1>TrackedVehicle FMU calibration</h1>"]
-    cls = "ok" if fit.status == "converged" else "FAIL"
-    h.append(f"<p>Definition: {_e(spec.path)}. FMU: {_e(ctx['fmu'])} (GUID {_e(summ['fmu_guid'])}). "
-             f"Status: <span class='{cls}'>{_e(fit.status)}</span> ({_e(fit.message)}). Robust cost "
+    st = ctx["status"]
+    cls = "ok" if st == "converged" else ("warn" if st.startswith("identified") else "FAIL")
+    where = (f"Terrain <b>{_e(ctx['group'])}</b> of a multi-terrain calibration (<a href='../report.html'>the "
+             "combined report</a>). ") if ctx["multi"] else ""
+    h.append(f"<p>{where}Definition: {_e(spec.path)}. FMU: {_e(ctx['fmu'])} (GUID {_e(summ['fmu_guid'])}). "
+             f"Status: <span class='{cls}'>{_e(st)}</span> (the fit: {_e(fit.status)}, {_e(fit.message)}). Robust cost "
              f"{_f(fit.cost0)} at the start → {_f(fit.cost)}; {fit.evaluations} residual evaluations, "
              f"{fit.simulations} simulations ({fit.failed_simulations} failed) on {_e(ctx['where'])}; "
              f"{ctx['wall_s']:.1f} s in all. Files: <a href='params.toml'>params.toml</a>, "
@@ -404,21 +440,63 @@ def _html_cross_validation(h, ctx, summ) -> None:
                  "</ul>")
 
 
+def _interval(ci, ends=("", "")) -> str:
+    lo, hi = ci
+    mark = ["≤ " if ends[0] == "bound" else "", " (bound)" if ends[1] == "bound" else ""]
+    return f"{mark[0]}{_f(lo)} … {_f(hi)}{mark[1]}"
+
+
+def parameters_html(accounts: dict) -> str:
+    """The parameter table: identified ones with value, posterior and data-alone intervals and the
+    factor-3 target; unidentified ones as UNIDENTIFIED with where they were fixed (no estimate)."""
+    h = ["<table><tr><th>parameter</th><th>unit</th><th>prior</th><th>status</th><th>value</th>"
+         "<th>95 % interval (profile: prior and data)</th><th>within x/÷ 3 of the value</th>"
+         "<th>95 % interval from the data alone (upper / lower)</th><th>Wald 95 % (std error)</th><th>start</th>"
+         "<th>bounds</th><th>note</th></tr>"]
+    for n, a in accounts.items():
+        d = account_entry(a)
+        pr = a.get("prior")
+        prior = (f"{_e(pr.text())}<br><small>{_e(pr.source)}</small>" if pr is not None else "none (flat within the "
+                 "bounds)")
+        ratio = a.get("data_ratio", math.nan)
+        data = f"{_interval(d['data_ci95'], a.get('data_ci95_ends', ('', '')))} ({_f(ratio, 3)}x)"
+        notes = (["at its bound"] if d["at_bound"] else []) + (["shared by every terrain"] if d["shared"] else []) + \
+            list(d.get("notes", []))
+        if d["status"] == "identified":
+            ok = d["within_factor_3"]
+            cells = (f"<td class='ok'>identified</td><td class='num'><b>{_e(_f(d['value']))}</b></td>"
+                     f"<td class='num'>{_e(_interval(d['ci95'], d['ci95_ends']))}</td>"
+                     f"<td class='{'ok' if ok else 'FAIL'}'>{'yes' if ok else 'no'}</td><td class='num'>{_e(data)}</td>"
+                     f"<td class='num'>{_e(_interval(d['wald_ci95']))} ({_e(_f(d['std_error'], 2))})</td>")
+        else:
+            cells = (f"<td class='FAIL'>UNIDENTIFIED</td><td class='warn'>fixed at {_e(d['fixed_at'])} "
+                     f"{_e(_f(d['value']))}</td><td>–</td><td>–</td><td class='num'>{_e(data)}</td><td>–</td>")
+        h.append(f"<tr><td>{_e(n)}</td><td>{_e(d['unit'])}</td><td>{prior}</td>{cells}"
+                 f"<td class='num'>{_e(_f(d['start']))}</td><td class='num'>{_e(_f(d['bounds'][0]))} … "
+                 f"{_e(_f(d['bounds'][1]))}</td><td class='warn'>{_e('; '.join(notes))}</td></tr>")
+    h.append("</table>")
+    return "".join(h)
+
+
 def _html_parameters(h, ctx, summ) -> None:
     """The fitted parameters, offsets, current model, statistics, starts, global stage."""
     fit, spec, st = ctx["fit"], ctx["spec"], ctx["fit"].stats
-    h.append("<h2>Parameters</h2><table><tr><th>parameter</th><th>unit</th><th>start</th><th>fitted</th>"
-             "<th>std error</th><th>95 % interval</th><th>bounds</th><th>note</th></tr>")
-    for f in spec.free:
-        fv = summ["parameters"][f.name]
-        note = "at its bound" if fv["at_bound"] else ""
-        h.append(f"<tr><td>{_e(f.name)}</td><td>{_e(f.unit or '')}</td><td class='num'>{_e(_f(f.start))}</td>"
-                 f"<td class='num'><b>{_e(_f(fv['value']))}</b></td><td class='num'>{_e(_f(fv['std_error'], 2))}</td>"
-                 f"<td class='num'>{_e(_f(fv['ci95'][0]))} … {_e(_f(fv['ci95'][1]))}</td>"
-                 f"<td class='num'>{_e(_f(f.lo))} … {_e(_f(f.hi))}</td><td class='warn'>{_e(note)}</td></tr>")
-    h.append("</table>")
-    for off in summ["time_offsets"].items():
-        pass
+    acc = ctx["accounts"]
+    k, n = len(ctx["identified"]), len(acc)
+    h.append(f"<h2>Parameters: identified {k} of {n}</h2>")
+    if n and not k:
+        h.append("<p class='FAIL'>The data identify none of the free parameters: each is fixed at its prior median "
+                 "(its start without a prior); the calibrated model is the prior's.</p>")
+    h.append("<p>Intervals from the profile likelihood (docs/calibrate.md, \"Intervals\"); a parameter whose "
+             "interval from the data alone is wider than a factor 10 is unidentified: fixed at its prior median and "
+             "the fit redone without it. The target: every identified parameter's interval within x/÷ 3 of its "
+             "value.</p>")
+    h.append(parameters_html(acc))
+    w = ctx["weight"]
+    if w.get("estimated") is not None:
+        h.append(f"<p>The prior's weight against the data: λ = {_f(w.get('used'), 3)} (the data's noise level s² × "
+                 f"autocorrelation inflation, estimated {_f(w.get('estimated'), 3)}"
+                 f"{'; the fit redone with it' if w.get('refit') else ''}).</p>")
     if spec.offset_mode == "fit":
         h.append("<p>Fitted time offsets of the training runs' inputs (on top of their files'): " +
                  ", ".join(f"{_e(k)} {v:+.3f} s" for k, v in ctx["fit"].offsets.items()) + ".</p>")
@@ -446,6 +524,9 @@ def _html_parameters(h, ctx, summ) -> None:
                  "".join(f"<li>{_e(w)}</li>" for w in st["warnings"]) + "</ul>")
     if fit.starts:
         h.append(starts_html(fit.starts))
+    if fit.refits:
+        h.append(refits_html(fit.refits))
+    h.append(phases_html(ctx["phases"]))
     if fit.global_stage:
         g = fit.global_stage
         h.append(f"<p>Global stage (differential evolution): cost {_f(g['cost'])} after {g['generations']} "
@@ -490,6 +571,32 @@ def starts_html(starts: list) -> str:
     return "".join(h)
 
 
+def phases_html(phases: list) -> str:
+    """Where the time went: each phase's wall time, evaluations and simulations."""
+    if not phases:
+        return ""
+    h = ["<h3>Where the time went</h3><table><tr><th>phase</th><th>wall [s]</th><th>evaluations</th>"
+         "<th>simulations</th></tr>"]
+    for p in phases:
+        h.append(f"<tr><td>{_e(p['phase'])}</td><td class='num'>{p['wall_s']:.1f}</td><td class='num'>"
+                 f"{p['evaluations']}</td><td class='num'>{p['simulations']}</td></tr>")
+    h.append("</table>")
+    return "".join(h)
+
+
+def refits_html(refits: list) -> str:
+    """The local refits after the starts: with the prior's estimated weight, without the unidentified
+    parameters (each from the best point before it; the result is the last one's best point)."""
+    h = ["<h3>Refits</h3><p>After the starts, each from the best point before it: the prior's weight "
+         "re-estimated, or the unidentified parameters fixed. The result is the last one's best point.</p>"
+         "<table><tr><th>refit</th><th>end point</th><th>cost</th><th>status</th><th>evaluations</th></tr>"]
+    for s in refits:
+        h.append(f"<tr><td>{_e(s.get('label', ''))}</td><td>{_e(_point_text(s.get('end', {})))}</td>"
+                 f"<td class='num'>{_e(_f(s['cost']))}</td><td>{_e(s['status'])}</td><td class='num'>{s['nfev']}</td></tr>")
+    h.append("</table>")
+    return "".join(h)
+
+
 def where_it_loses(ctx) -> list[str]:
     out = []
     for r in ctx["test"] + ctx["train"]:
@@ -509,16 +616,13 @@ def where_it_loses(ctx) -> list[str]:
 
 def summary(ctx) -> dict:
     fit, st = ctx["fit"], ctx["fit"].stats
-    params = {}
-    for f in ctx["spec"].free:
-        j = st["names"].index(f.name) if st.get("names") else None
-        params[f.name] = {"value": fit.theta[f.name], "start": f.start, "bounds": [f.lo, f.hi], "unit": f.unit,
-                          "std_error": st["std_error"][j] if j is not None else math.nan,
-                          "ci95": list(st["ci95"][j]) if j is not None else [math.nan, math.nan],
-                          "at_bound": f.name in st.get("at_bound", [])}
+    params = {n: account_entry(a) for n, a in ctx["accounts"].items()}
     return {
         "format": SUMMARY_FORMAT, "date": ctx["date"], "spec": str(ctx["spec"].path), "fmu": str(ctx["fmu"]),
-        "fmu_guid": fmu_guid(ctx["fmu"]), "status": fit.status, "message": fit.message, "cost": fit.cost,
+        "fmu_guid": fmu_guid(ctx["fmu"]), "status": ctx["status"], "fit_status": fit.status,
+        "identified": ctx["identified"], "unidentified": [n for n in ctx["accounts"] if n not in ctx["identified"]],
+        "terrain": ctx["terrain"], "group": ctx["group"], "prior_weight": ctx["weight"], "rounds": ctx["rounds"],
+        "phases": ctx["phases"], "message": fit.message, "cost": fit.cost,
         "cost_at_start": fit.cost0, "evaluations": fit.evaluations, "simulations": fit.simulations,
         "failed_simulations": fit.failed_simulations, "wall_s": ctx["wall_s"], "where": ctx["where"],
         "fit_wall_s": fit.wall_s, "parameters": params, "parameter_file": ctx["param_file"],
@@ -526,7 +630,8 @@ def summary(ctx) -> dict:
         "training": [r.name for r in ctx["train"]], "test": [r.name for r in ctx["test"]],
         "scores": ctx["scores"], "targets": targets(ctx), "where_it_loses": where_it_loses(ctx),
         "steady_yaw": ctx["steady"], "steady_yaw_default": ctx["steady_default"],
-        "statistics": {k: v for k, v in st.items()}, "starts": fit.starts, "global_stage": fit.global_stage,
+        "statistics": {k: v for k, v in st.items()}, "starts": fit.starts, "refits": fit.refits,
+        "global_stage": fit.global_stage,
         "objective": ctx["spec"].objective, "loss": ctx["spec"].loss,
     }
 
@@ -556,28 +661,109 @@ def _json_default(o):
     return str(o)
 
 
-def write_outputs(out, inputs, ctx, write_folder) -> dict:
-    summ = summary(ctx)
+def fill_terrain(tmp: Path, ctx, summ) -> None:
+    """One calibration's (one terrain's) files in the folder ``tmp``."""
     doc, comments = _params_doc(ctx)
-    text = pfile.dumps(doc, comments)
+    (tmp / "params.toml").write_text(pfile.dumps(doc, comments), encoding="utf-8")
+    figs = {"steady": "steady_yaw.png"}
+    plot_steady(tmp / figs["steady"], ctx)
+    for r in ctx["train"] + ctx["test"]:
+        figs[r.name] = f"{file_stem(r.name)}.png"
+        plot_run(tmp / figs[r.name], ctx, r)
+    (tmp / "table.md").write_text("# Cross-validation\n\n" + table_markdown(ctx), encoding="utf-8")
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["run", "role", "model"] + [f"{k} [{bl.METRIC_UNITS[k]}]" for k in bl.METRICS])
+    for row in _rows(ctx):
+        w.writerow([row["run"], row["role"], row["model"]] + [repr(float(row[k])) for k in bl.METRICS])
+    (tmp / "table.csv").write_text(buf.getvalue(), encoding="utf-8")
+    write_json(tmp / "summary.json", summ)
+    (tmp / "report.html").write_text(_html(ctx, summ, figs), encoding="utf-8")
+
+
+def write_json(path: Path, doc) -> None:
+    path.write_text(json.dumps(_strict(doc), indent=1, default=_json_default, allow_nan=False) + "\n",
+                    encoding="utf-8")
+
+
+def write_outputs(out, inputs, ctxs, overall, write_folder) -> dict:
+    """DIR: one terrain's files (a single-terrain definition), or one folder per terrain
+    (DIR/<terrain>/params.toml, report.html, ...) and the combined report.html and summary.json."""
+    summs = [summary(c) for c in ctxs]
+    multi = ctxs[0]["multi"]
+    combined = multi_summary(ctxs, summs, overall) if multi else None
 
     def fill(tmp: Path):
-        (tmp / "params.toml").write_text(text, encoding="utf-8")
-        figs = {"steady": "steady_yaw.png"}
-        plot_steady(tmp / figs["steady"], ctx)
-        for r in ctx["train"] + ctx["test"]:
-            figs[r.name] = f"{file_stem(r.name)}.png"
-            plot_run(tmp / figs[r.name], ctx, r)
-        (tmp / "table.md").write_text("# Cross-validation\n\n" + table_markdown(ctx), encoding="utf-8")
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        w.writerow(["run", "role", "model"] + [f"{k} [{bl.METRIC_UNITS[k]}]" for k in bl.METRICS])
-        for row in _rows(ctx):
-            w.writerow([row["run"], row["role"], row["model"]] + [repr(float(row[k])) for k in bl.METRICS])
-        (tmp / "table.csv").write_text(buf.getvalue(), encoding="utf-8")
-        (tmp / "summary.json").write_text(json.dumps(_strict(summ), indent=1, default=_json_default, allow_nan=False) + "\n",
-                                          encoding="utf-8")
-        (tmp / "report.html").write_text(_html(ctx, summ, figs), encoding="utf-8")
+        if not multi:
+            fill_terrain(tmp, ctxs[0], summs[0])
+            return
+        for c, sm in zip(ctxs, summs):
+            (tmp / c["group"]).mkdir()
+            fill_terrain(tmp / c["group"], c, sm)
+        write_json(tmp / "summary.json", combined)
+        (tmp / "report.html").write_text(multi_html(ctxs, combined), encoding="utf-8")
 
     write_folder(out, "calibrate", fill, inputs)
-    return summ
+    return combined if multi else summs[0]
+
+
+MULTI_FORMAT = "tvharness-calibration-multi/1"
+
+
+def multi_summary(ctxs, summs, overall) -> dict:
+    """The combined summary of a multi-terrain calibration: per terrain its folder, status, targets
+    and parameters; the shared parameters once."""
+    fit = ctxs[0]["fit"]
+    shared = {n: summs[0]["parameters"][n] for n, a in ctxs[0]["accounts"].items() if a.get("shared")}
+    n_all = len(shared) + sum(len([a for a in c["accounts"].values() if not a.get("shared")]) for c in ctxs)
+    k_all = len([n for n in shared if shared[n]["status"] == "identified"]) + sum(
+        len([n for n, a in c["accounts"].items() if not a.get("shared") and a.get("identified")]) for c in ctxs)
+    return {"format": MULTI_FORMAT, "date": overall["date"], "spec": str(ctxs[0]["spec"].path),
+            "fmu": str(ctxs[0]["fmu"]), "status": overall["status"] if k_all == n_all or overall["fit_status"] !=
+            "converged" else f"identified {k_all} of {n_all}", "fit_status": overall["fit_status"],
+            "message": overall["message"], "identified": k_all, "free": n_all, "shared": shared,
+            "prior_weight": overall["weight"], "rounds": overall["rounds"], "variables": overall["variables"],
+            "phases": overall["phases"],
+            "cost": fit.cost, "cost_at_start": fit.cost0, "evaluations": fit.evaluations,
+            "simulations": fit.simulations, "wall_s": overall["wall_s"], "where": overall["where"],
+            "starts": fit.starts, "refits": fit.refits,
+            "terrains": [{"name": c["group"], "terrain": c["terrain"], "folder": c["group"], "status": sm["status"],
+                          "training": sm["training"], "test": sm["test"], "targets": sm["targets"],
+                          "parameters": {n: p for n, p in sm["parameters"].items() if n not in shared}}
+                         for c, sm in zip(ctxs, summs)]}
+
+
+def multi_html(ctxs, comb) -> str:
+    """The combined report of a multi-terrain calibration."""
+    st = comb["status"]
+    cls = "ok" if st == "converged" else ("warn" if st.startswith("identified") else "FAIL")
+    h = ["<!doctype html><html><head><meta charset='utf-8'>"
+         "<meta name='viewport' content='width=device-width, initial-scale=1'>"
+         "<title>TrackedVehicle multi-terrain calibration</title>", f"<style>{CSS}</style></head><body>",
+         "<h1>TrackedVehicle FMU calibration: several terrains, one vehicle</h1>",
+         f"<p>Definition: {_e(comb['spec'])}. FMU: {_e(comb['fmu'])}. Status: <span class='{cls}'>{_e(st)}</span> "
+         f"(the fit: {_e(comb['fit_status'])}, {_e(comb['message'])}); robust cost {_f(comb['cost_at_start'])} → "
+         f"{_f(comb['cost'])}; {comb['evaluations']} evaluations, {comb['simulations']} simulations on "
+         f"{_e(comb['where'])}; {comb['wall_s']:.1f} s. <a href='summary.json'>summary.json</a>.</p>",
+         "<h2>Terrains</h2><table><tr><th>terrain</th><th>priors' terrain</th><th>runs train / held out</th>"
+         "<th>held-out median yaw-rate RMSE: FMU / B_eff</th><th>status</th><th>files</th></tr>"]
+    for t in comb["terrains"]:
+        m = t["targets"]["median_rmse_yaw_rate"]
+        h.append(f"<tr><td>{_e(t['name'])}</td><td>{_e(t['terrain'] or '–')}</td><td class='num'>"
+                 f"{len(t['training'])} / {len(t['test'])}</td><td class='num'>{_e(_f(m['FMU calibrated']))} / "
+                 f"{_e(_f(m['B_eff']))} ({_e(_f(t['targets']['ratio_to_B_eff'], 3))})</td><td>{_e(t['status'])}</td>"
+                 f"<td><a href='{_e(quote(t['folder']))}/report.html'>report</a>, <a href='{_e(quote(t['folder']))}/"
+                 "params.toml'>params.toml</a></td></tr>")
+    h.append("</table>")
+    shared = {n: a for n, a in ctxs[0]["accounts"].items() if a.get("shared")}
+    h.append(f"<h2>Shared by every terrain (the vehicle)</h2>{parameters_html(shared) if shared else '<p>none</p>'}")
+    for c in ctxs:
+        own = {n: a for n, a in c["accounts"].items() if not a.get("shared")}
+        h.append(f"<h2>{_e(c['group'])}</h2>" + (parameters_html(own) if own else "<p>no parameter of its own</p>"))
+    if ctxs[0]["fit"].starts:
+        h.append(starts_html(ctxs[0]["fit"].starts))
+    if ctxs[0]["fit"].refits:
+        h.append(refits_html(ctxs[0]["fit"].refits))
+    h.append(phases_html(comb["phases"]))
+    h.append("<h2>Definition</h2><pre>" + _e(ctxs[0]["spec"].text) + "</pre></body></html>")
+    return "\n".join(h)

@@ -34,6 +34,18 @@ Everything else has a documented default (docs/calibrate.md)::
     starts = 3            # local: the start above plus (starts - 1) seeded random ones in the bounds
     max_nfev = 60         # residual evaluations per start (each is one simulation of every training run)
     seed = 0
+
+    terrain = "ice"       # the priors' terrain (default: the training runs' provenance terrain)
+    [priors]              # over the shipped table (priors.toml): name = { median =, factor =, source = } |
+    mu_y = { median = 0.1, factor = 2, source = "..." }   # { mean =, sd =, source = } | "none"
+    defaults = true       # false: the shipped table is left out
+    weight = "estimate"   # the prior against the data: "estimate" (the data's noise level) or a number
+
+A multi-terrain definition has ``[terrains.<name>]`` groups instead of ``experiments``/``test``
+(each with ``experiments``, ``test``, and optionally ``terrain``, ``[fixed]``, ``[priors]``) and
+``shared`` (the free parameters with one value across the terrains; default: every free
+parameter that is not a terrain parameter, :data:`TERRAIN_PARAMETERS`). A single-terrain
+definition is the one-group case (:attr:`CalibSpec.groups` has one :class:`Group`).
 """
 from __future__ import annotations
 
@@ -46,6 +58,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..fmu.variables import parameters as fmu_parameter_table
+from .priors import parse_entry
 
 #: signals the objective may name, with their scales (one unit of error) and units
 SIGNALS = {
@@ -65,6 +78,19 @@ DEFAULT_FREE = ("mu_y", "k_y", "phi", "k", "I")
 #: added when the objective has currents, ax or a pose: the rolling resistance sets the force
 #: (current) when driving straight and the longitudinal acceleration
 DEFAULT_FREE_LONGITUDINAL = ("mu_x",)
+#: added when the objective has currents and the FMU computes them (outputs current_L, current_R):
+#: the drivetrain's torque constant (the current per force: the level) and no-load current (the
+#: offset); the currents identify only k_t G eta together, so the gear ratio and efficiency stay
+#: as the runs give them (the lead's defaults: docs/calibrate.md)
+DEFAULT_FREE_DRIVETRAIN = ("k_t", "I_0")
+#: the FMU's outputs of the motor currents (when it has them, the objective's currents are these)
+CURRENT_OUTPUTS = ("current_L", "current_R")
+#: the default objective when the FMU has current outputs and the training runs measured currents:
+#: yaw rate and both currents (scales 0.1 rad/s and 2 A: one unit of error each)
+DEFAULT_OBJECTIVE_CURRENTS = {"yaw_rate": 1.0, "currents": 1.0}
+#: the terrain's parameters: one value per terrain in a multi-terrain calibration (the others,
+#: the vehicle's, are shared across the terrains unless the definition's `shared` says otherwise)
+TERRAIN_PARAMETERS = ("mu_y", "k_y", "phi", "k", "mu_x", "c")
 #: default bounds: absolute (lo, hi), or ("x", lo, hi) as factors of the start value
 DEFAULT_BOUNDS = {
     "mu_y": (0.02, 3.0), "k_y": (1e-3, 2.0), "phi": (0.02, 1.3), "k": (1e-3, 2.0),
@@ -77,7 +103,10 @@ MAX_STARTS = 100
 MAX_NFEV = 100_000
 MAX_OFFSET_S = 10.0
 
-TOP_KEYS = ("experiments", "test", "parameters", "fixed", "objective", "time_offsets", "fit", "description")
+TOP_KEYS = ("experiments", "test", "parameters", "fixed", "objective", "time_offsets", "fit", "description",
+            "terrain", "terrains", "shared", "priors")
+GROUP_KEYS = ("experiments", "test", "terrain", "fixed", "priors", "description")
+PRIOR_OPTIONS = ("defaults", "weight")
 OBJECTIVE_OPTIONS = ("loss", "f_scale", "sample_hz")
 OFFSET_KEYS = ("mode", "max")
 FIT_KEYS = ("method", "starts", "max_nfev", "seed", "popsize", "maxiter")
@@ -92,6 +121,21 @@ class Free:
     log: bool                 # fitted in log space (lo > 0)
     unit: str | None = None
     relative: tuple | None = None  # default bounds as factors of the start value, until resolve_bounds
+    given: tuple = (False, False)  # (min, max) given by the definition (else defaults or the prior's)
+    notes: list = field(default_factory=list)  # what resolve_bounds changed (for the report)
+
+
+@dataclass
+class Group:
+    """One terrain of a calibration: its training and held-out runs, the priors' terrain
+    (None: the runs' provenance terrain), its own [fixed] and [priors] (over the definition's)."""
+
+    name: str
+    experiments: list
+    test: list
+    terrain: str | None = None
+    fixed: dict = field(default_factory=dict)
+    priors: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -117,9 +161,24 @@ class CalibSpec:
     text: str = ""
     explicit_params: bool = False     # the definition names its free parameters
     longitudinal_added: bool = False  # complete_defaults added DEFAULT_FREE_LONGITUDINAL already
+    groups: list = field(default_factory=list)   # the terrains (one Group for a single-terrain definition)
+    multi: bool = False               # a multi-terrain definition ([terrains.<name>])
+    shared: list | None = None        # the definition's `shared` (None: the default rule)
+    priors_defaults: bool = True      # the shipped table applies
+    priors: dict = field(default_factory=dict)   # the definition's [priors]: {name: Prior or None}
+    prior_weight: object = "estimate"  # "estimate" or a number (lambda, see tvharness.calibrate.stats)
+    terrain: str | None = None        # the definition's `terrain`
 
     def names(self) -> list[str]:
         return [f.name for f in self.free]
+
+    def is_shared(self, name: str) -> bool:
+        """Whether free parameter ``name`` has one value across the terrains."""
+        if not self.multi:
+            return True
+        if self.shared is not None:
+            return name in self.shared
+        return name not in TERRAIN_PARAMETERS
 
 
 class SpecError(InputError):
@@ -165,23 +224,95 @@ def _known(path, d: dict, allowed, where: str):
             raise _err(path, f"unknown key '{k}' {where} (known: {', '.join(allowed)}){hint}")
 
 
-def _paths(path: Path, data: dict, key: str, required: bool) -> list[Path]:
+def _paths(path: Path, data: dict, key: str, required: bool, where: str = "") -> list[Path]:
     v = data.get(key, [] if not required else None)
     if v is None:
-        raise _err(path, f"missing '{key}': the training experiments, e.g. {key} = [\"run1.json\", \"run2.json\"]")
+        raise _err(path, f"{where}missing '{key}': the training experiments, e.g. {key} = [\"run1.json\", "
+                         "\"run2.json\"]")
     if isinstance(v, str):
         v = [v]
     if not isinstance(v, list) or not all(isinstance(x, str) and x.strip() for x in v):
-        raise _err(path, f"'{key}' must be a list of experiment files (strings)")
+        raise _err(path, f"{where}'{key}' must be a list of experiment files (strings)")
     if required and not v:
-        raise _err(path, f"'{key}' is empty: give at least one training experiment")
+        raise _err(path, f"{where}'{key}' is empty: give at least one training experiment")
     out = [(path.parent / x).resolve() for x in v]
     seen = set()
     for x, p in zip(v, out):
         if p in seen:
-            raise _err(path, f"'{key}' names {x} twice")
+            raise _err(path, f"{where}'{key}' names {x} twice")
         seen.add(p)
     return out
+
+
+def _terrain(path, d: dict, where: str) -> str | None:
+    t = d.get("terrain")
+    if t is not None and not (isinstance(t, str) and t.strip()):
+        raise _err(path, f"'{where}' must be a terrain name (a string, e.g. \"ice\")")
+    return t.strip() if t else None
+
+
+def _groups(path, data: dict) -> list:
+    """The terrains: ``[terrains.<name>]`` groups, or the one group of ``experiments``/``test``."""
+    if "terrains" not in data:
+        return [Group("", _paths(path, data, "experiments", True), _paths(path, data, "test", False),
+                      _terrain(path, data, "terrain"))]
+    for k in ("experiments", "test"):
+        if k in data:
+            raise _err(path, f"'{k}' at the top level and [terrains]: a multi-terrain definition gives each "
+                             f"terrain's runs in [terrains.<name>] (experiments, test)")
+    tabs = data["terrains"]
+    if not isinstance(tabs, dict) or not tabs:
+        raise _err(path, "[terrains] must have at least one [terrains.<name>] table (experiments, test)")
+    out = []
+    for name, g in tabs.items():
+        where = f"[terrains.{name}]"
+        if not isinstance(g, dict):
+            raise _err(path, f"{where} must be a table (experiments, test, terrain, fixed, priors)")
+        if not name or not all(ch.isalnum() or ch in "_-" for ch in name):
+            raise _err(path, f"{where}: a terrain's name is letters, digits, _ and - (it names its output folder)")
+        _known(path, g, GROUP_KEYS, f"in {where}")
+        exps = _paths(path, g, "experiments", True, f"{where}: ")
+        test = _paths(path, g, "test", False, f"{where}: ")
+        _, _, pri = _priors(path, g.get("priors", {}), f"{where} priors", options=False)
+        out.append(Group(name, exps, test, _terrain(path, g, f"{where} terrain"), _fixed(path, g), pri))
+    return out
+
+
+def _priors(path, d, where: str, options: bool = True):
+    """A ``[priors]`` table: ``(use the shipped table, weight, {name: Prior or None})``."""
+    if not isinstance(d, dict):
+        raise _err(path, f"{where} must be a table of name = {{ median =, factor =, source = }}")
+    defaults, weight = d.get("defaults", True), d.get("weight", "estimate")
+    if not options and any(k in d for k in PRIOR_OPTIONS):
+        raise _err(path, f"{where}: defaults and weight are options of the definition's [priors], not a terrain's")
+    if not isinstance(defaults, bool):
+        raise _err(path, f"{where} defaults = {defaults!r}: true or false")
+    if not (weight == "estimate" or (_num(weight) and weight > 0)):
+        raise _err(path, f"{where} weight = {weight!r}: \"estimate\" or a number > 0")
+    out = {}
+    for n, v in d.items():
+        if n in PRIOR_OPTIONS:
+            continue
+        try:
+            out[n] = parse_entry(n, v, where, "definition")
+        except InputError as e:
+            raise _err(path, str(e)) from None
+    return defaults, weight, out
+
+
+def _shared(path, data, spec) -> list | None:
+    sh = data.get("shared")
+    if sh is None:
+        return None
+    if not spec.multi:
+        raise _err(path, "'shared' is for a multi-terrain definition ([terrains.<name>]): a single terrain shares "
+                         "everything")
+    if not isinstance(sh, list) or not all(isinstance(x, str) for x in sh):
+        raise _err(path, "'shared' must be a list of free parameters (strings)")
+    for n in sh:
+        if n not in spec.names():
+            raise _err(path, f"shared: {n} is not a free parameter (free: {', '.join(spec.names())})")
+    return list(sh)
 
 
 def load_spec(path, fmu=None) -> CalibSpec:
@@ -190,11 +321,15 @@ def load_spec(path, fmu=None) -> CalibSpec:
     path = Path(path)
     data, text = _read(path)
     _known(path, data, TOP_KEYS, "at the top level")
-    exps = _paths(path, data, "experiments", True)
-    test = _paths(path, data, "test", False)
+    groups = _groups(path, data)
+    exps = [p for g in groups for p in g.experiments]
+    test = [p for g in groups for p in g.test]
     both = set(exps) & set(test)
     if both:
         raise _err(path, f"{sorted(both)[0].name} is both a training and a test run: a held-out run is never fitted")
+    if len(set(exps + test)) != len(exps + test):
+        dup = next(p for p in exps + test if (exps + test).count(p) > 1)
+        raise _err(path, f"{dup.name} is in two terrains: a run belongs to one")
     defaults_used = []
     weights, explicit_signals, loss, f_scale, hz = _objective(path, data)
     mode, omax = _time_offsets(path, data)
@@ -210,7 +345,10 @@ def load_spec(path, fmu=None) -> CalibSpec:
                      loss=loss, f_scale=float(f_scale), sample_hz=float(hz), offset_mode=mode,
                      offset_max=float(omax), method=method, starts=starts, max_nfev=max_nfev, seed=seed,
                      popsize=popsize, maxiter=maxiter, defaults_used=defaults_used, text=text,
-                     explicit_params=raw_params is not None)
+                     explicit_params=raw_params is not None, groups=groups, multi="terrains" in data)
+    spec.priors_defaults, spec.prior_weight, spec.priors = _priors(path, data.get("priors", {}), "[priors]")
+    spec.terrain = _terrain(path, data, "terrain")
+    spec.shared = _shared(path, data, spec)
     if fmu is not None:
         check_against_fmu(spec, fmu)
     return spec
@@ -328,22 +466,35 @@ def _free(path, raw_params, fixed) -> list:
         for key in ("min", "max", "start"):
             if key in v and not _num(v[key]):
                 raise _err(path, f"[parameters] {n}.{key} = {v[key]!r}: a finite number")
-        free.append(Free(n, v.get("min", math.nan), v.get("max", math.nan), v.get("start"), False))
+        free.append(Free(n, v.get("min", math.nan), v.get("max", math.nan), v.get("start"), False,
+                         given=("min" in v, "max" in v)))
     return free
 
 
-def complete_defaults(spec: CalibSpec, runs_have: set) -> None:
+def complete_defaults(spec: CalibSpec, runs_have: set, fmu_outputs=(), fmu_parameters=()) -> None:
     """Fill what the definition left to the defaults, once the training runs are known:
-    the objective (yaw rate only; the current model is then fitted afterwards) and, with the
-    default parameter set, mu_x when the objective has currents, ax or a pose."""
+    the objective (yaw rate and both currents when the FMU computes currents and every training
+    run measured them, :data:`DEFAULT_OBJECTIVE_CURRENTS`; else yaw rate only, the current model
+    then fitted afterwards) and, with the default parameter set, mu_x when the objective has
+    currents, ax or a pose, and the drivetrain's :data:`DEFAULT_FREE_DRIVETRAIN` (those the FMU
+    has) when it fits the FMU's own currents."""
+    fmu_currents = all(o in fmu_outputs for o in CURRENT_OUTPUTS)
     if "objective" in spec.defaults_used:
-        spec.objective = {"yaw_rate": 1.0}
+        spec.objective = (dict(DEFAULT_OBJECTIVE_CURRENTS) if fmu_currents and "currents" in runs_have
+                          else {"yaw_rate": 1.0})
     if "parameters" in spec.defaults_used and not spec.longitudinal_added:
+        add = []
         if any(s in spec.objective for s in ("currents", "ax", "X", "Y")):
-            for n in DEFAULT_FREE_LONGITUDINAL:
-                if n not in spec.names() and n not in spec.fixed:
-                    lo, hi = DEFAULT_BOUNDS[n]
-                    spec.free.append(Free(n, lo, hi, None, False))
+            add += list(DEFAULT_FREE_LONGITUDINAL)
+        if "currents" in spec.objective and fmu_currents:
+            add += [n for n in DEFAULT_FREE_DRIVETRAIN if n in fmu_parameters]
+        for n in add:
+            if n not in spec.names() and n not in spec.fixed:
+                d = DEFAULT_BOUNDS.get(n, ("x", 0.2, 5.0))
+                if d[0] == "x":
+                    spec.free.append(Free(n, math.nan, math.nan, None, False, relative=(d[1], d[2])))
+                else:
+                    spec.free.append(Free(n, d[0], d[1], None, False))
         spec.longitudinal_added = True
 
 
@@ -363,12 +514,15 @@ def check_against_fmu(spec: CalibSpec, fmu) -> None:
             raise _err(spec.path, f"{where} {n}: the FMU has no parameter '{n}'{hint} (it has: {', '.join(known)})")
         return v
 
-    for n, val in spec.fixed.items():
-        v = var(n, "[fixed]")
-        try:
-            spec.fixed[n] = v.coerce(val)
-        except ValueError as e:
-            raise _err(spec.path, f"[fixed] {e}") from None
+    for where, fixed in [("[fixed]", spec.fixed)] + [(f"[terrains.{g.name}.fixed]", g.fixed) for g in spec.groups]:
+        for n, val in fixed.items():
+            v = var(n, where)
+            try:
+                fixed[n] = v.coerce(val)
+            except ValueError as e:
+                raise _err(spec.path, f"{where} {e}") from None
+            if n in spec.names():
+                raise _err(spec.path, f"{n} is both free ([parameters]) and fixed ({where})")
     for f in spec.free:
         v = var(f.name, "[parameters]")
         if v.type != "Real":
@@ -401,10 +555,22 @@ def check_against_fmu(spec: CalibSpec, fmu) -> None:
                 raise _err(spec.path, f"[parameters] {f.name}.start: {e}") from None
 
 
-def resolve_bounds(spec: CalibSpec, starts: dict, declared: dict) -> None:
+def resolve_bounds(spec: CalibSpec, starts: dict, declared: dict, priors: dict | None = None,
+                   free: list | None = None) -> None:
     """Fix each free parameter's start (``starts``: the training runs' value) and relative
-    bounds; the start must lie inside the bounds (SpecError otherwise)."""
-    for f in spec.free:
+    bounds (of ``free``, default ``spec.free``); bounds the definition does not give come from
+    the parameter's prior when it has hard bounds (``priors``: {name: Prior or None}); a
+    lognormal prior needs a lower bound > 0 (one <= 0 is raised to median / factor^3, said in
+    the free parameter's notes); the start must lie inside the bounds (SpecError otherwise)."""
+    priors = priors or {}
+    for f in (spec.free if free is None else free):
+        pr = priors.get(f.name)
+        if pr is not None:
+            v = declared.get(f.name)
+            if pr.lo is not None and not f.given[0]:
+                f.lo = max(pr.lo, v.min) if v is not None and v.min is not None else pr.lo
+            if pr.hi is not None and not f.given[1]:
+                f.hi = min(pr.hi, v.max) if v is not None and v.max is not None else pr.hi
         s = float(f.start) if f.start is not None else float(starts[f.name])
         rel = f.relative
         if rel is not None:
@@ -425,6 +591,11 @@ def resolve_bounds(spec: CalibSpec, starts: dict, declared: dict) -> None:
             where = "given" if f.start is not None else "the training runs' value"
             raise _err(spec.path, f"[parameters] {f.name}: the start value {s:g} ({where}) is outside the bounds "
                                   f"[{f.lo:g}, {f.hi:g}]: widen the bounds or give a start inside them")
+        if pr is not None and pr.kind == "lognormal" and not f.lo > 0:
+            lo = pr.median / pr.spread ** 3
+            f.notes.append(f"lower bound {f.lo:g} raised to {lo:.3g} (median / factor^3): a lognormal prior "
+                           "puts no weight at or below 0")
+            f.lo = min(lo, s)
         f.start = s
         f.log = f.lo > 0
         v = declared.get(f.name)

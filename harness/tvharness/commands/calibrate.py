@@ -25,6 +25,8 @@ def add_parser(sub):
     p.add_argument("--scheduler", default=None, help="a dask.distributed scheduler instead, e.g. tcp://host:8786")
     p.add_argument("--scheduler-timeout", type=seconds, default=10.0)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--strict", action="store_true", help="exit 1 when a free parameter is not identified by the "
+                                                         "data (it is fixed at its prior median and reported so)")
     p.set_defaults(func=main)
 
 
@@ -41,39 +43,71 @@ def main(args) -> int:
     try:
         o = calibrate(args.spec, args.fmu, args.out, workers=args.workers, scheduler=args.scheduler,
                       connect_timeout=args.scheduler_timeout, progress=not args.no_progress,
-                      log=say)
+                      log=say, strict=args.strict)
     except KeyboardInterrupt:
         print("calibrate: interrupted before a point was evaluated; nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
-    s = o.summary
-    fit = o.fit
-    print(f"calibrate: {fit.status}: {fit.message}")
-    print("fitted: " + ", ".join(f"{k} = {v:.5g}" for k, v in fit.theta.items()))
+    report_summary(o)
+    return o.code
+
+
+def _accounts_text(o) -> list[str]:
+    """One line per free parameter: value and interval, or UNIDENTIFIED (never an estimate)."""
+    lines = []
+    for key, a in o.refined.params.items():
+        if a.get("identified"):
+            lo, hi = a.get("ci95", (float("nan"), float("nan")))
+            lines.append(f"  {key} = {a['value']:.5g}  95 % [{lo:.4g}, {hi:.4g}]"
+                         f"{'' if a.get('within_factor_3') else '  (wider than x/÷ 3)'}")
+        else:
+            lo, hi = a.get("data_ci95", (float("nan"), float("nan")))
+            lines.append(f"  {key}: UNIDENTIFIED (data alone: [{lo:.3g}, {hi:.3g}]): fixed at {a.get('fixed_at', '?')} "
+                         f"{a['value']:.4g}")
+    return lines
+
+
+def report_summary(o) -> None:
+    """What the command prints after a calibration (stdout; warnings on stderr)."""
+    s, fit, ref = o.summary, o.fit, o.refined
+    status = s["status"]
+    print(f"calibrate: {status} (the fit: {fit.status}: {fit.message})")
+    for line in _accounts_text(o):
+        print(line)
+    pt = lambda th: ", ".join(f"{k} {v:.4g}" for k, v in th.items())  # noqa: E731
     if len(fit.starts) > 1:
         for i, st in enumerate(fit.starts):
-            pt = lambda th: ", ".join(f"{k} {v:.4g}" for k, v in th.items())  # noqa: E731
             print(f"  start {i + 1}: {pt(st['start'])} -> {pt(st.get('end', {}))}: cost {st['cost']:.5g}, "
                   f"{st['status']}")
-    for w in s["statistics"].get("warnings", []):
+    for st in fit.refits:
+        print(f"  then {st['label']}: -> {pt(st.get('end', {}))}: cost {st['cost']:.5g}, {st['status']}")
+    for w in (fit.stats or {}).get("warnings", []):
         print(f"warning: {w}", file=sys.stderr)
-    tg = s["targets"]
-    m = tg["median_rmse_yaw_rate"]
-    if tg["held_out_runs"]:
-        print(f"held out ({len(tg['held_out_runs'])} runs), median yaw-rate RMSE: kinematic {m['kinematic']:.4f}, "
-              f"B_eff {m['B_eff']:.4f}, FMU default {m['FMU default']:.4f}, FMU calibrated "
-              f"{m['FMU calibrated']:.4f} rad/s: calibrated / B_eff = {tg['ratio_to_B_eff']:.3f} "
-              f"({'meets' if tg['yaw_target_met'] else 'does NOT meet'} the 0.9 target); median current R² "
-              f"{tg['median_r2_current']:.3f} per run, {tg['pooled_r2_current']:.3f} pooled")
-    print(f"no dead zone: {'yes' if tg['no_dead_zone'] else 'NO'} (steady yaw rate strictly monotonic in dv)")
+    for t in (s["terrains"] if "terrains" in s else [s]):
+        tg = t["targets"]
+        m = tg["median_rmse_yaw_rate"]
+        name = f"{t['name']}: " if "name" in t else ""
+        if tg["held_out_runs"]:
+            print(f"{name}held out ({len(tg['held_out_runs'])} runs), median yaw-rate RMSE: kinematic "
+                  f"{m['kinematic']:.4f}, B_eff {m['B_eff']:.4f}, FMU default {m['FMU default']:.4f}, FMU calibrated "
+                  f"{m['FMU calibrated']:.4f} rad/s: calibrated / B_eff = {tg['ratio_to_B_eff']:.3f}; median current "
+                  f"RMSE FMU {tg['median_rmse_current']['FMU calibrated']:.3f} A, regression "
+                  f"{tg['median_rmse_current']['current regression']:.3f} A")
+        if "no_dead_zone" in tg:
+            print(f"{name}no dead zone: {'yes' if tg['no_dead_zone'] else 'NO'} (steady yaw rate strictly monotonic "
+                  "in dv)")
     print(f"{s['evaluations']} evaluations, {s['simulations']} simulations, {s['wall_s']:.1f} s ({s['where']})")
-    print(f"report: {o.out / 'report.html'}; parameters: {o.out / 'params.toml'}")
-    if o.code == 1:
+    print(f"report: {o.out}/report.html; parameters: " + (f"{o.out}/<terrain>/params.toml" if "terrains" in s
+                                                          else f"{o.out}/params.toml"))
+    unid = [k for k, a in ref.params.items() if not a.get("identified")]
+    if unid and o.code == 1 and fit.status == "converged":
+        print(f"calibrate: --strict: {len(unid)} parameter(s) not identified ({', '.join(unid)}): exit 1",
+              file=sys.stderr)
+    elif o.code == 1:
         what = "did not converge" if fit.status == "not converged" else fit.status
         print(f"calibrate: the fit {what} ({fit.message}): the best point is saved in {o.out} (marked so); "
               "more evaluations ([fit] max_nfev), other starts or bounds may help", file=sys.stderr)
     if o.code == EXIT_INTERRUPTED:
         print(f"calibrate: interrupted: the best point so far is saved in {o.out} (marked so)", file=sys.stderr)
-    return o.code
