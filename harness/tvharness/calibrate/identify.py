@@ -24,7 +24,10 @@ import numpy as np
 
 from .fit import FitResult, local_fit
 from .problem import Best
-from .stats import LAMBDA_REFIT, fixed_value, judge, noise_weight, profiles, wald
+from .stats import LAMBDA_REFIT, Curvature, fixed_value, judge, noise_weight, profiles, wald
+
+#: a refit for the prior's new weight is skipped when it would gain less than this times lambda
+NEGLIGIBLE = 0.1
 
 
 @dataclass
@@ -72,25 +75,50 @@ def _merge(prev: FitResult, new: FitResult, label: str) -> FitResult:
     return new
 
 
+def _predicted_gain(problem, res, J, ratio: float) -> float:
+    """The cost decrease one Gauss-Newton step predicts when the prior's weight is multiplied by
+    ``ratio`` at the point of ``res``, ``J``."""
+    m = problem.m_data
+    cur = Curvature.at(problem, res, J)
+    H = cur.Hd + ratio * (cur.Jp.T @ cur.Jp)
+    g = cur.gradient(problem, res, "data") + ratio * (cur.Jp.T @ res[m:])
+    dz = np.linalg.lstsq(H, g, rcond=1e-12)[0]
+    return 0.5 * float(g @ dz)
+
+
 def reweight(problem, fit: FitResult, weight) -> tuple[FitResult, dict]:
-    """Step 1 (see the module doc): ``(fit, account of the weight)``."""
+    """Step 1 (see the module doc): ``(fit, account of the weight)``. The refit is skipped when one
+    Gauss-Newton step of the re-weighted objective predicts a gain below :data:`NEGLIGIBLE` lambda
+    (a twentieth of a 95 % interval's 1.92: the optimum does not move)."""
     acc = {"mode": weight, "used": problem.lam}
     if not problem.prior_idx or weight != "estimate" or fit.z is None:
         return fit, acc
     res = problem.fun(fit.z)
     nw = noise_weight(problem, res)
-    acc["estimated"] = nw["lambda"]
-    if nw["lambda"] > 0 and abs(math.log(nw["lambda"] / problem.lam)) > math.log(LAMBDA_REFIT):
-        problem.lam = nw["lambda"]
-        problem.best, problem._last = Best(), (None, None)
-        new = local_fit(problem, fit.z, problem.spec.max_nfev)
-        acc.update(used=problem.lam, refit=True, cost_before=fit.cost)
-        fit = _merge(fit, new, f"refit with the prior's weight lambda = {problem.lam:.3g}")
-    return fit, acc
+    lam = nw["lambda"]
+    acc["estimated"] = lam
+    if not lam > 0 or abs(math.log(lam / problem.lam)) <= math.log(LAMBDA_REFIT):
+        return fit, acc
+    gain = _predicted_gain(problem, res, problem.jac(fit.z), lam / problem.lam)
+    problem.lam = lam
+    problem.best, problem._last = Best(), (None, None)
+    acc.update(used=lam, predicted_gain=gain, cost_before=fit.cost)
+    if gain < NEGLIGIBLE * lam:
+        (r,) = problem.evaluate([fit.z])  # the same simulations (cached): the cost at the new weight
+        fit.cost = problem.robust_cost(r)
+        fit.current_model = problem.best.current_model
+        acc["refit"] = False
+        return fit, acc
+    new = local_fit(problem, fit.z, problem.spec.max_nfev)
+    acc["refit"] = True
+    return _merge(fit, new, f"refit with the prior's weight lambda = {lam:.3g}"), acc
 
 
-def assess(problem, z) -> tuple[dict, dict]:
-    """Step 2: ``(statistics, {key: account})`` at ``z``."""
+def assess(problem, z, known: dict | None = None) -> tuple[dict, dict]:
+    """Step 2: ``(statistics, {key: account})`` at ``z``. ``known``: earlier accounts whose
+    data-alone intervals are kept (a later round: fixing a parameter leaves the others at least as
+    well identified by the data, so only their posterior intervals are recomputed)."""
+    known = known or {}
     res = problem.fun(z)
     J = problem.jac(z)
     nw = noise_weight(problem, res)
@@ -98,13 +126,14 @@ def assess(problem, z) -> tuple[dict, dict]:
     st = wald(problem, z, res, J, lam, nw["inflation"])
     st["s2"] = nw["s2"]
     st["prior_weight"] = problem.lam
-    prof = profiles(problem, z, res, J, lam)
+    prof = profiles(problem, z, res, J, lam, modes=("post",) if known else ("post", "data"))
     acc = {}
     for j, v in enumerate(problem.vars):
         if v.is_offset:
             continue
         p = prof[v.key]
-        a = judge(v, v.to_theta(z[j]), p["post"], p["data"])
+        data = p["data"] if "data" in p else (*known[v.key]["data_ci95"], *known[v.key]["data_ci95_ends"])
+        a = judge(v, v.to_theta(z[j]), p["post"], data)
         a.update(value=v.to_theta(z[j]), std_error=st["std_error"][j], wald_ci95=list(st["wald_ci95"][j]),
                  at_bound=v.key in st["at_bound"])
         acc[v.key] = a
@@ -122,7 +151,7 @@ def refine(problem, fit: FitResult, log=None) -> Refined:
         fixed: dict = {}
         while fit.z is not None:
             with out.phase(f"statistics and profiles of {len(problem.free)} parameter(s)", problem):
-                st, acc = assess(problem, fit.z)
+                st, acc = assess(problem, fit.z, out.params)
             fit.stats = st
             bad = [j for j, v in enumerate(problem.vars) if v.key in acc and not acc[v.key]["identified"]]
             out.rounds.append({"free": [v.key for v in problem.free],

@@ -8,6 +8,7 @@ import sys
 
 from ..calibrate.run import calibrate
 from ..errors import EXIT_INTERRUPTED
+from . import crossval as crossval_command
 from .args import int_in, say, seconds
 
 
@@ -27,6 +28,8 @@ def add_parser(sub):
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--strict", action="store_true", help="exit 1 when a free parameter is not identified by the "
                                                          "data (it is fixed at its prior median and reported so)")
+    p.add_argument("--cross-validate", choices=["loo"], default=None,
+                   help="loo: instead of one calibration, leave-one-run-out cross-validation (as tvharness crossval)")
     p.set_defaults(func=main)
 
 
@@ -35,6 +38,8 @@ def _on_sigterm(signum, frame):
 
 
 def main(args) -> int:
+    if args.cross_validate == "loo":
+        return crossval_command.main(args)
     old = None
     try:
         old = signal.signal(signal.SIGTERM, _on_sigterm)
