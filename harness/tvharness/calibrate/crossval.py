@@ -68,8 +68,8 @@ def load_base(spec_path, fmu, out) -> Base:
     checked as crossval's output folder)."""
     desc = check_fmu(fmu)
     spec = load_spec(spec_path, fmu)
-    margin = spec.offset_max if spec.offset_mode == "fit" else 0.0
-    runs, every, names = [], [], {}
+    fit_t = spec.offset_mode == "fit"
+    runs, every, names, margin = [], [], {}, 0.0
     for g in spec.groups:
         grp = []
         for p in g.experiments + g.test:
@@ -79,8 +79,10 @@ def load_base(spec_path, fmu, out) -> Base:
             if e.name in names:
                 raise ExperimentError(e.meta_path, 1, 0, f"experiment name '{e.name}' is also that of {names[e.name]}")
             names[e.name] = e.meta_path
-            tr = cdata.prepare(e, spec.sample_hz, margin)
-            grp.append((e, tr, cdata.prepare(e, spec.sample_hz, 0.0) if margin else tr))
+            mg = cdata.margin_of(e, spec.offset_max, spec.rate_max, fit_t)
+            margin = max(margin, mg)
+            tr = cdata.prepare(e, spec.sample_hz, mg)
+            grp.append((e, tr, cdata.prepare(e, spec.sample_hz, 0.0) if mg else tr))
             every.append(e)
         if len(grp) < 2:
             raise SpecError(f"{spec.path}: {'terrain ' + g.name + ': ' if g.name else ''}leave-one-out needs at least "

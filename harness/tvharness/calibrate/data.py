@@ -48,6 +48,7 @@ class CalRun:
     t: np.ndarray                     # the comparison grid
     meas: dict                        # signal -> array on t
     file_offsets: dict = field(default_factory=dict)
+    time_map: list = field(default_factory=list)   # the input file's time map ([t, offset] knots), if any
     warnings: list = field(default_factory=list)
     provenance: dict = field(default_factory=dict)
 
@@ -135,7 +136,26 @@ def prepare(exp, sample_hz: float, margin: float = 0.0, signals=None) -> CalRun:
                   omega_L=np.asarray(exp.inputs.values["omega_L"]), omega_R=np.asarray(exp.inputs.values["omega_R"]),
                   interpolation=exp.interpolation, sprocket_r=float(r), params=dict(exp.parameters), t=t, meas=meas,
                   file_offsets=dict(exp.time_offsets), warnings=list(exp.warnings),
+                  time_map=list(getattr(exp, "time_maps", {}).get(input_file_id(exp), [])),
                   provenance=dict(exp.provenance))
+
+
+def input_file_id(exp) -> str | None:
+    """The id of the file the inputs (wheel speeds) come from."""
+    return ((exp.meta or {}).get("inputs") or {}).get("file")
+
+
+def has_rate(exp) -> bool:
+    """Whether the inputs' clock has a rate: a time map of two knots or more."""
+    return len(getattr(exp, "time_maps", {}).get(input_file_id(exp), [])) >= 2
+
+
+def margin_of(exp, offset_max: float, rate_max: float, fit: bool) -> float:
+    """Seconds kept free at each end of a training run's grid for its fitted offset (and rate)."""
+    if not fit:
+        return 0.0
+    t = exp.inputs.t
+    return offset_max + (rate_max * 0.5 * float(t[-1] - t[0]) if has_rate(exp) else 0.0)
 
 
 def available(run: CalRun) -> set:

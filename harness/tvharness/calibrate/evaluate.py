@@ -1,7 +1,8 @@
 """Simulations of the calibration's runs, in parallel on the sweep package's pools.
 
-A *task* is one run simulated with one parameter set and one time offset of its
-inputs: ``(task id, run index, params, offset)``. :class:`Evaluator` sends a batch of
+A *task* is one run simulated with one parameter set and one time correction of its
+inputs: ``(task id, run index, params, offset)``, ``offset`` in s or ``(offset, rate)``: the
+inputs' times ``t`` become ``t + offset + rate (t - t_centre)``. :class:`Evaluator` sends a batch of
 tasks to the sweep package's local worker processes (:class:`tvharness.sweep.execute.LocalPool`,
 one FMU instance each, reused through ``fmi2Reset``) or to a Dask cluster
 (:class:`tvharness.sweep.execute.DaskPool`), or runs them in this process
@@ -33,6 +34,15 @@ class RunInputs:
     omega_R: np.ndarray
     interpolation: str
     t_out: np.ndarray
+    t_centre: float | None = None   # the clock rate's pivot (default: the middle of the inputs' span)
+
+    def shifted(self, offset) -> np.ndarray:
+        """The inputs' times with a fitted offset, or (offset, rate)."""
+        if isinstance(offset, tuple):
+            d0, d1 = offset
+            c = self.t_centre if self.t_centre is not None else 0.5 * float(self.t_in[0] + self.t_in[-1])
+            return self.t_in + d0 + d1 * (self.t_in - c) if d1 else self.t_in + d0
+        return self.t_in + offset
 
 
 @dataclass
@@ -65,10 +75,10 @@ class CalibJob:
         return {"ids": ids, "results": results}, len(ids)
 
 
-def simulate_task(runner: FmuRunner, run: RunInputs, params: dict, offset: float, outputs) -> Any:
+def simulate_task(runner: FmuRunner, run: RunInputs, params: dict, offset, outputs) -> Any:
     """One simulation: ``{output: array on run.t_out}``, or ``"error: ..."``."""
     try:
-        p = plan(run.t_in + offset, run.omega_L, run.omega_R, interpolation=run.interpolation, t_out=run.t_out)
+        p = plan(run.shifted(offset), run.omega_L, run.omega_R, interpolation=run.interpolation, t_out=run.t_out)
         res = runner.run(p, params=params, outputs=outputs)
         return {o: np.array(res[o]) for o in outputs}
     except (FmuError, CaseTimeout, ValueError) as e:

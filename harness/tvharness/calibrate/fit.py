@@ -37,6 +37,12 @@ class FitResult:
     global_stage: dict = field(default_factory=dict)
     identification: dict = field(default_factory=dict)   # tvharness.calibrate.stats.identify's account
     refits: list = field(default_factory=list)   # the local refits after the starts (tvharness.calibrate.identify)
+    rates: dict = field(default_factory=dict)    # run name -> fitted clock rate of its inputs (s/s)
+
+    def time_correction(self, run: str):
+        """A run's fitted time correction as a task's offset: s, or (s, rate)."""
+        d0 = self.offsets.get(run, 0.0)
+        return (d0, self.rates[run]) if run in self.rates else d0
     z: np.ndarray | None = None       # the best point in the fit variables
 
 
@@ -120,7 +126,7 @@ def _result(problem, status, message, starts, cost0, r0, glob, t0) -> FitResult:
         status, message = "failed", "every evaluation failed (simulations refused; see the warnings)"
     return FitResult(problem.names, problem.theta(b.z), problem.theta(problem.z0), problem.offsets(b.z), b.cost,
                      cost0, status, message, starts, problem.n_eval, problem.ev.n_sims, problem.ev.n_failed,
-                     time.perf_counter() - t0, b.current_model, {}, glob, z=np.array(b.z))
+                     time.perf_counter() - t0, b.current_model, {}, glob, z=np.array(b.z), rates=problem.rates(b.z))
 
 
 def local_fit(problem: Problem, z0, max_nfev: int) -> FitResult:

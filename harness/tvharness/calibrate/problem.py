@@ -33,6 +33,8 @@ from .spec import SIGNALS
 FD_STEP = 1e-2
 #: ... and for a time offset (s)
 FD_STEP_OFFSET = 5e-3
+#: ... and for a clock rate (s/s: 1e-4 moves the ends of a 60-s run by 3 ms)
+FD_STEP_RATE = 1e-4
 #: the residual given to every point of a failed simulation (in scale units)
 FAILED_RESIDUAL = 10.0
 #: the default solver's relative tolerance during the fit (unless [fixed] sets rtol): its error
@@ -48,7 +50,7 @@ CACHE_PER_RUN = 48
 class Var:
     """One free variable of the fit."""
 
-    key: str                  # "mu_y" (shared or single terrain), "mu_y@ice", "offset:<run>"
+    key: str                  # "mu_y" (shared or single terrain), "mu_y@ice", "offset:<run>", "rate:<run>"
     name: str                 # the FMU parameter ("" for an offset)
     group: int | None         # the terrain (index) it belongs to; None: every terrain
     lo: float
@@ -56,12 +58,14 @@ class Var:
     start: float
     log: bool                 # fitted as ln(theta) (lo > 0), else as (theta - lo) / (hi - lo)
     prior: object = None      # a tvharness.calibrate.priors.Prior, or None (flat within the bounds)
-    run: int | None = None    # an offset: the training run (index)
+    run: int | None = None    # an offset or rate: the training run (index)
     unit: str | None = None
     notes: list = field(default_factory=list)
+    rate: bool = False        # a clock rate of the run's inputs (else, with run, an offset)
 
     @property
     def is_offset(self) -> bool:
+        """A time-map variable of one run (an offset or a rate), not a parameter."""
         return self.run is not None
 
     def to_z(self, theta: float) -> float:
@@ -169,8 +173,8 @@ class SimCache:
         self.hits = 0
 
     @staticmethod
-    def key(params: dict, offset: float):
-        return (tuple(sorted(params.items())), float(offset))
+    def key(params: dict, offset):
+        return (tuple(sorted(params.items())), offset)
 
     def get(self, k: int, key):
         d = self.runs.get(k)
@@ -218,7 +222,8 @@ class Problem:
         zb = [v.zbounds() for v in self.vars]
         self.zlo, self.zhi = np.array([b[0] for b in zb]), np.array([b[1] for b in zb])
         self.z0 = np.array([v.to_z(v.start) for v in self.vars])
-        self.steps = np.array([FD_STEP_OFFSET if v.is_offset else FD_STEP for v in self.vars])
+        self.steps = np.array([(FD_STEP_RATE if v.rate else FD_STEP_OFFSET) if v.is_offset else FD_STEP
+                               for v in self.vars])
         self.prior_idx = [j for j, v in enumerate(self.vars) if v.prior is not None]
         self.best = Best()
         self.n_eval = 0
@@ -243,18 +248,26 @@ class Problem:
                 if not v.is_offset and (v.group is None or v.group == g)}
 
     def offsets(self, z) -> dict:
-        return {self.train[v.run].name: float(x) for v, x in zip(self.vars, z) if v.is_offset}
+        return {self.train[v.run].name: float(x) for v, x in zip(self.vars, z) if v.is_offset and not v.rate}
+
+    def rates(self, z) -> dict:
+        return {self.train[v.run].name: float(x) for v, x in zip(self.vars, z) if v.rate}
 
     def run_params(self, k: int, z) -> dict:
         g = self.groups[k]
         return {"rtol": FIT_RTOL, **self.train[k].params, **self.vehicle[g], **self.spec.fixed,
                 **self.group_fixed[g], **self.const[g], **self.group_theta(z, g)}
 
-    def run_offset(self, k: int, z) -> float:
+    def run_offset(self, k: int, z):
+        """Run k's fitted time correction: an offset (s), or (offset, rate) when its clock has a rate."""
+        d0, d1, has = 0.0, 0.0, False
         for v, x in zip(self.vars, z):
             if v.run == k:
-                return float(x)
-        return 0.0
+                if v.rate:
+                    d1, has = float(x), True
+                else:
+                    d0 = float(x)
+        return (d0, d1) if has else d0
 
     # -- residuals -----------------------------------------------------------
     def prior_residuals(self, z) -> np.ndarray:

@@ -147,8 +147,14 @@ def _params_doc(ctx) -> tuple[dict, dict]:
     if fit.current_model is not None and not ctx["own_currents"]:
         doc["current_model"] = {"a0": fit.current_model[0], "a1": fit.current_model[1], "unit_a0": "A",
                                 "unit_a1": "A/N", "model": "I = a0 + a1 * |F_T| per track"}
-    offs = {r.name: pfile.Inline(file=r.file_offsets.get("pro", sum(r.file_offsets.values())),
-                                 fitted=fit.offsets.get(r.name, 0.0)) for r in ctx["train"]}
+    offs = {}
+    for r in ctx["train"]:
+        d = dict(file=r.file_offsets.get("pro", sum(r.file_offsets.values())), fitted=fit.offsets.get(r.name, 0.0))
+        if r.time_map:
+            d["time_map"] = [list(k) for k in r.time_map]
+        if r.name in fit.rates:
+            d["fitted_rate"] = fit.rates[r.name]
+        offs[r.name] = pfile.Inline(d)
     doc["time_offsets"] = {"mode": spec.offset_mode, **offs}
     b = ctx["baselines"]
     doc["baselines"] = {"B": ctx["B"], "B_eff": b["B_eff"], "icr": pfile.Inline(b["icr"]),
@@ -498,8 +504,11 @@ def _html_parameters(h, ctx, summ) -> None:
                  f"autocorrelation inflation, estimated {_f(w.get('estimated'), 3)}"
                  f"{'; the fit redone with it' if w.get('refit') else ''}).</p>")
     if spec.offset_mode == "fit":
-        h.append("<p>Fitted time offsets of the training runs' inputs (on top of their files'): " +
-                 ", ".join(f"{_e(k)} {v:+.3f} s" for k, v in ctx["fit"].offsets.items()) + ".</p>")
+        rates = ctx["fit"].rates
+        h.append("<p>Fitted time corrections of the training runs' inputs (on top of their files' offsets and "
+                 "time maps; a clock rate where the file's time map has one): " +
+                 ", ".join(f"{_e(k)} {v:+.3f} s" + (f" and rate {rates[k]:+.2e}" if k in rates else "")
+                           for k, v in ctx["fit"].offsets.items()) + ".</p>")
     if fit.current_model is not None:
         h.append(f"<p>Current model (fitted on the training runs): I = {fit.current_model[0]:.3f} A + "
                  f"{fit.current_model[1]:.4f} A/N · |F_T| per track.</p>")
@@ -626,7 +635,8 @@ def summary(ctx) -> dict:
         "cost_at_start": fit.cost0, "evaluations": fit.evaluations, "simulations": fit.simulations,
         "failed_simulations": fit.failed_simulations, "wall_s": ctx["wall_s"], "where": ctx["where"],
         "fit_wall_s": fit.wall_s, "parameters": params, "parameter_file": ctx["param_file"],
-        "current_model": fit.current_model, "time_offsets": fit.offsets, "baselines": ctx["baselines"],
+        "current_model": fit.current_model, "time_offsets": fit.offsets, "time_rates": fit.rates,
+        "baselines": ctx["baselines"],
         "training": [r.name for r in ctx["train"]], "test": [r.name for r in ctx["test"]],
         "scores": ctx["scores"], "targets": targets(ctx), "where_it_loses": where_it_loses(ctx),
         "steady_yaw": ctx["steady"], "steady_yaw_default": ctx["steady_default"],

@@ -53,10 +53,11 @@ def group_view(S, refined: Refined, g) -> tuple:
     names = (fit.stats or {}).get("names", [])
     run_names = {r.name for r in g.train}
     keep = [i for i, n in enumerate(names)
-            if n in rename or (n.startswith("offset:") and n.split(":", 1)[1] in run_names)]
+            if n in rename or (n.split(":", 1)[0] in ("offset", "rate") and n.split(":", 1)[1] in run_names)]
     cm = (fit.current_model or {}).get(g.index) if isinstance(fit.current_model, dict) else fit.current_model
     view = replace(fit, theta={n: a["value"] for n, a in accounts.items()},
                    offsets={k: v for k, v in fit.offsets.items() if k in run_names},
+                   rates={k: v for k, v in fit.rates.items() if k in run_names},
                    stats=_view_stats(fit.stats or {}, keep, rename), current_model=cm)
     return view, accounts, theta
 
@@ -79,7 +80,7 @@ def group_results(S, ev, refined: Refined, strict: bool = False) -> tuple[list, 
         base = {**r.params, **spec.fixed, **g.group.fixed}
         before.append((k, base, 0.0))
         after.append((k, {**base, **g.vehicle, **spec.fixed, **g.group.fixed, **views[gi][2]},
-                      fit.offsets.get(r.name, 0.0)))
+                      fit.time_correction(r.name)))
     sims = run_batch(before + after)
     n = len(runs)
     by_run = {r.name: (sims[k], sims[n + k]) for k, r in enumerate(runs)}

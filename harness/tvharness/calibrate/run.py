@@ -158,9 +158,10 @@ def setup(spec_path, fmu, out) -> Setup:
     inputs = [spec.path] + input_files([], every, fmu)
     if out is not None:
         check_out(out, "calibrate", inputs)
-    margin = spec.offset_max if spec.offset_mode == "fit" else 0.0
-    prepared = [([cdata.prepare(e, spec.sample_hz, margin) for e in tr], [cdata.prepare(e, spec.sample_hz, 0.0)
-                                                                         for e in te]) for tr, te in loaded]
+    fit_t = spec.offset_mode == "fit"
+    margin = max([cdata.margin_of(e, spec.offset_max, spec.rate_max, fit_t) for tr, _ in loaded for e in tr] or [0.0])
+    prepared = [([cdata.prepare(e, spec.sample_hz, cdata.margin_of(e, spec.offset_max, spec.rate_max, fit_t))
+                  for e in tr], [cdata.prepare(e, spec.sample_hz, 0.0) for e in te]) for tr, te in loaded]
     return make_setup(spec, fmu, desc.parameters, tuple(desc.outputs), loaded, prepared, inputs, margin)
 
 
@@ -215,7 +216,8 @@ def make_setup(spec, fmu, declared, fmu_outputs, loaded, prepared, inputs, margi
 
 def build_variables(spec, groups, margin) -> list:
     """The fit's variables: per free parameter one (shared, or a single terrain) or one per
-    terrain; then one time offset per training run when they are fitted."""
+    terrain; then, when they are fitted, one time offset per training run and a clock rate for
+    each whose inputs' time map has a rate (two knots or more)."""
     out = []
     for i, f in enumerate(spec.free):
         if spec.is_shared(f.name):
@@ -239,6 +241,9 @@ def build_variables(spec, groups, margin) -> list:
             for r in g.train:
                 out.append(Var(f"offset:{r.name}", "", None, -spec.offset_max, spec.offset_max, 0.0, False, run=k,
                                unit="s"))
+                if len(r.time_map) >= 2:
+                    out.append(Var(f"rate:{r.name}", "", None, -spec.rate_max, spec.rate_max, 0.0, False, run=k,
+                                   unit="s/s", rate=True))
                 k += 1
     return out
 
@@ -261,7 +266,8 @@ def describe(S: Setup, ev) -> str:
     np_ = sum(1 for v in S.variables if not v.is_offset)
     pri = sum(1 for v in S.variables if v.prior is not None)
     return (f"calibrate: {np_} free variable(s) ({', '.join(v.key for v in S.variables if not v.is_offset)})"
-            f"{' and ' + str(len(train)) + ' time offsets' if S.margin else ''}, {pri} with a prior, on "
+            f"{' and ' + str(sum(1 for v in S.variables if v.is_offset)) + ' time-map variables' if S.margin else ''}"
+            f", {pri} with a prior, on "
             f"{len(train)} training run(s) ({sum(r.duration for r in train):.0f} s)"
             f"{' on ' + str(len(S.groups)) + ' terrains' if spec.multi else ''}, {len(S.test)} held out; objective "
             f"{', '.join(f'{k} {v:g}' for k, v in spec.objective.items())}, loss {spec.loss}; {ev.where}")

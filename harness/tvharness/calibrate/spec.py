@@ -24,9 +24,11 @@ Everything else has a documented default (docs/calibrate.md)::
     f_scale = 1.0         # in scale units: residuals beyond it are down-weighted by the robust loss
     sample_hz = 10.0      # the comparison grid
 
-    [time_offsets]        # of each training run's wheel log, on top of its file's time_offset
-    mode = "fixed"        # fixed (default: as the experiment files say) | fit (one offset per run)
+    [time_offsets]        # of each training run's wheel log, on top of its file's time_offset and time_map
+    mode = "fixed"        # fixed (default: as the experiment files say) | fit (what the file's clock has:
+                          # one offset per run, and a clock rate when its time_map has two knots or more)
     max = 1.0             # s: the bounds of a fitted offset
+    max_rate = 0.02       # the bounds of a fitted clock rate (s/s)
 
     [fit]
     method = "local"      # local: bounded least squares (trust region reflective) | global: differential
@@ -108,7 +110,8 @@ TOP_KEYS = ("experiments", "test", "parameters", "fixed", "objective", "time_off
 GROUP_KEYS = ("experiments", "test", "terrain", "fixed", "priors", "description")
 PRIOR_OPTIONS = ("defaults", "weight")
 OBJECTIVE_OPTIONS = ("loss", "f_scale", "sample_hz")
-OFFSET_KEYS = ("mode", "max")
+OFFSET_KEYS = ("mode", "max", "max_rate")
+MAX_RATE = 0.05
 FIT_KEYS = ("method", "starts", "max_nfev", "seed", "popsize", "maxiter")
 
 
@@ -151,6 +154,7 @@ class CalibSpec:
     sample_hz: float = 10.0
     offset_mode: str = "fixed"
     offset_max: float = 1.0
+    rate_max: float = 0.02
     method: str = "local"
     starts: int = 3
     max_nfev: int = 60
@@ -332,7 +336,7 @@ def load_spec(path, fmu=None) -> CalibSpec:
         raise _err(path, f"{dup.name} is in two terrains: a run belongs to one")
     defaults_used = []
     weights, explicit_signals, loss, f_scale, hz = _objective(path, data)
-    mode, omax = _time_offsets(path, data)
+    mode, omax, rmax = _time_offsets(path, data)
     method, starts, max_nfev, seed, popsize, maxiter = _fit_options(path, data)
     fixed = _fixed(path, data)
     raw_params = data.get("parameters")
@@ -343,7 +347,7 @@ def load_spec(path, fmu=None) -> CalibSpec:
         defaults_used.append("objective")
     spec = CalibSpec(path=path, experiments=exps, test=test, free=free, fixed=dict(fixed), objective=weights,
                      loss=loss, f_scale=float(f_scale), sample_hz=float(hz), offset_mode=mode,
-                     offset_max=float(omax), method=method, starts=starts, max_nfev=max_nfev, seed=seed,
+                     offset_max=float(omax), rate_max=float(rmax), method=method, starts=starts, max_nfev=max_nfev, seed=seed,
                      popsize=popsize, maxiter=maxiter, defaults_used=defaults_used, text=text,
                      explicit_params=raw_params is not None, groups=groups, multi="terrains" in data)
     spec.priors_defaults, spec.prior_weight, spec.priors = _priors(path, data.get("priors", {}), "[priors]")
@@ -383,7 +387,7 @@ def _objective(path, data):
 
 
 def _time_offsets(path, data):
-    """``[time_offsets]``: ``(mode, max)``."""
+    """``[time_offsets]``: ``(mode, max, max_rate)``."""
     off = data.get("time_offsets", {})
     if not isinstance(off, dict):
         raise _err(path, "[time_offsets] must be a table")
@@ -394,7 +398,10 @@ def _time_offsets(path, data):
     omax = off.get("max", 1.0)
     if not _num(omax) or not 0 < omax <= MAX_OFFSET_S:
         raise _err(path, f"[time_offsets] max = {omax!r}: a number of seconds in (0, {MAX_OFFSET_S:g}]")
-    return mode, omax
+    rmax = off.get("max_rate", 0.02)
+    if not _num(rmax) or not 0 < rmax <= MAX_RATE:
+        raise _err(path, f"[time_offsets] max_rate = {rmax!r}: a clock rate in (0, {MAX_RATE:g}] (s per s)")
+    return mode, omax, rmax
 
 
 def _fit_options(path, data):
