@@ -127,25 +127,19 @@ def wald(problem, z, res, J, lam: float, tau: float) -> dict:
     n = len(z)
     cur = Curvature.at(problem, res, J)
     warnings = []
-    try:
-        cond = float(np.linalg.cond(cur.H))
-        cov_z = lam * np.linalg.inv(cur.H)
-        ok = bool(np.all(np.isfinite(cov_z)) and np.all(np.diag(cov_z) > 0))
-    except np.linalg.LinAlgError:
-        cond, ok, cov_z = math.inf, False, np.full((n, n), np.nan)
+    cond, cov_z, ok = _covariance(cur.H, lam)
     if not ok:
         warnings.append("J^T J is singular: at least one parameter has no effect on the residuals "
-                        "(not identifiable from these runs and signals)")
-        cov_z = np.full((n, n), np.nan)
+                        "(not identifiable from these runs and signals; its Wald error is not given)")
     dt = np.array([v.dtheta_dz(x) for v, x in zip(problem.vars, z)])
     cov = cov_z * np.outer(dt, dt)
-    se = np.sqrt(np.clip(np.diag(cov), 0, None)) if ok else np.full(n, np.nan)
+    se = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
     names = problem.names
     for i in range(n):
         for j in range(i + 1, n):
-            if ok and abs(corr[i, j]) > CORR_WARN:
+            if math.isfinite(corr[i, j]) and abs(corr[i, j]) > CORR_WARN:
                 warnings.append(f"{names[i]} and {names[j]} are strongly correlated ({corr[i, j]:+.3f}): the runs "
                                 "determine a combination of them, not each one (more varied runs, or fix one)")
     at_bound = [names[j] for j in range(n)
@@ -153,7 +147,7 @@ def wald(problem, z, res, J, lam: float, tau: float) -> dict:
     for nm in at_bound:
         warnings.append(f"{nm} is at its bound: the data would take it further (widen the bound if that is "
                         "physical, else the model misses something)")
-    if ok and cond > 1e12:
+    if ok and cond > 1e12:  # noqa: SIM102
         warnings.append(f"J^T J is nearly singular (condition number {cond:.2g}): the parameters are poorly "
                         "identifiable together")
     vals = [v.to_theta(x) for v, x in zip(problem.vars, z)]
@@ -172,6 +166,30 @@ def wald(problem, z, res, J, lam: float, tau: float) -> dict:
             "residual_rms": math.sqrt(float(res[:m] @ res[:m]) / max(m, 1)), "dof": max(m - n, 1),
             "autocorrelation_inflation": tau, "lambda": lam, "at_bound": at_bound, "warnings": warnings,
             "samples": m}
+
+
+def _covariance(H, lam: float):
+    """``(condition number, lam H^-1, invertible)``; a singular H: the variables with (almost) no
+    information left out (their rows NaN) and the rest inverted."""
+    n = len(H)
+    try:
+        cond = float(np.linalg.cond(H))
+        cov = lam * np.linalg.inv(H)
+        if np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0) and cond < 1e15:
+            return cond, cov, True
+    except np.linalg.LinAlgError:
+        cond = math.inf
+    d = np.diag(H)
+    keep = np.where(d > 1e-10 * max(float(d.max()) if n else 0.0, 1e-300))[0]
+    cov = np.full((n, n), np.nan)
+    if len(keep):
+        try:
+            sub = lam * np.linalg.inv(H[np.ix_(keep, keep)])
+            if np.all(np.isfinite(sub)):
+                cov[np.ix_(keep, keep)] = sub
+        except np.linalg.LinAlgError:
+            pass
+    return cond, cov, False
 
 
 @dataclass
