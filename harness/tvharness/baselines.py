@@ -132,13 +132,15 @@ def current_regression(run, coef: dict) -> dict:
             for side, v in (("L", vl), ("R", vr))}
 
 
-def fmu_prediction(sim: dict, current_model=None) -> dict:
+def fmu_prediction(sim: dict, current_model=None, run=None) -> dict:
     """An FMU simulation (outputs on the grid) as a prediction to score: its own currents when
-    it has them, else through ``current_model`` (a0, a1)."""
+    it has them (as ``run``'s current log reads them: its ``currents.sense``), else through
+    ``current_model`` (a0, a1)."""
     out = {"yaw_rate": np.asarray(sim["yaw_rate"]), "psi": np.asarray(sim["psi"]) - sim["psi"][0],
            "ay": np.asarray(sim["ay"])}
     if "current_L" in sim and "current_R" in sim:
-        out["current_L"], out["current_R"] = np.asarray(sim["current_L"]), np.asarray(sim["current_R"])
+        il, ir = np.asarray(sim["current_L"]), np.asarray(sim["current_R"])
+        out["current_L"], out["current_R"] = run.sensed(il, ir) if run is not None else (il, ir)
     elif current_model is not None and "F_TL" in sim:
         a0, a1 = current_model
         out["current_L"] = a0 + a1 * np.abs(sim["F_TL"])

@@ -157,7 +157,7 @@ def score_fold(S, refined, ev, fold: Fold) -> dict:
     preds = bl.baseline_predictions(r, B, fitted)
     for name, sim, c in (("FMU default", sb, None), ("FMU calibrated", sa, cm)):
         if not isinstance(sim, str):
-            preds[name] = bl.fmu_prediction(sim, c if "current_L" not in sim else None)
+            preds[name] = bl.fmu_prediction(sim, c if "current_L" not in sim else None, r)
     return {"scores": {m: bl.score(r, p) for m, p in preds.items()}, "B_eff": fitted["B_eff"],
             "current_regression": fitted.get("current_regression"), "series": _series(r, preds),
             "parameters": {n: {"value": a["value"], "identified": bool(a.get("identified")),

@@ -25,6 +25,7 @@ import numpy as np
 
 
 from ..compare import reconstruct
+from ..currents import sensed
 from ..errors import ExperimentError
 
 #: FMU outputs each signal needs
@@ -49,6 +50,7 @@ class CalRun:
     meas: dict                        # signal -> array on t
     file_offsets: dict = field(default_factory=dict)
     time_map: list = field(default_factory=list)   # the input file's time map ([t, offset] knots), if any
+    current_sense: str = "signed"     # what the current log measures of the armature currents (tvharness.currents)
     warnings: list = field(default_factory=list)
     provenance: dict = field(default_factory=dict)
 
@@ -65,6 +67,16 @@ class CalRun:
             i = np.clip(np.searchsorted(self.t_in, t, side="right") - 1, 0, len(self.t_in) - 1)
             wl, wr = self.omega_L[i], self.omega_R[i]
         return self.sprocket_r * wl, self.sprocket_r * wr
+
+    def omegas(self, t=None):
+        """(omega_L, omega_R) in rad/s on ``t`` (default: the grid)."""
+        vl, vr = self.surface_speeds(t)
+        return vl / self.sprocket_r, vr / self.sprocket_r
+
+    def sensed(self, current_L, current_R):
+        """The model's armature currents on the grid as this run's current log reads them."""
+        wl, wr = self.omegas()
+        return sensed(current_L, wl, self.current_sense), sensed(current_R, wr, self.current_sense)
 
 
 def content_digest(exp) -> str:
@@ -137,6 +149,7 @@ def prepare(exp, sample_hz: float, margin: float = 0.0, signals=None) -> CalRun:
                   interpolation=exp.interpolation, sprocket_r=float(r), params=dict(exp.parameters), t=t, meas=meas,
                   file_offsets=dict(exp.time_offsets), warnings=list(exp.warnings),
                   time_map=list(getattr(exp, "time_maps", {}).get(input_file_id(exp), [])),
+                  current_sense=getattr(exp, "current_sense", "signed"),
                   provenance=dict(exp.provenance))
 
 

@@ -129,8 +129,9 @@ def signal_error(run, sim: dict, sig: str, current_model=None):
     if sig in ("ax", "ay", "X", "Y") and sig in m:
         return sim[sig] - m[sig]
     if sig == "currents" and "current_L" in m:
-        if "current_L" in sim:
-            return np.concatenate([sim["current_L"] - m["current_L"], sim["current_R"] - m["current_R"]])
+        if "current_L" in sim:  # the FMU's own currents, as the run's log reads them (its currents.sense)
+            il, ir = run.sensed(sim["current_L"], sim["current_R"])
+            return np.concatenate([il - m["current_L"], ir - m["current_R"]])
         if current_model is not None:
             a0, a1 = current_model
             return np.concatenate([a0 + a1 * np.abs(sim["F_TL"]) - m["current_L"],

@@ -494,8 +494,8 @@ def _html_parameters(h, ctx, summ) -> None:
         h.append("<p class='FAIL'>The data identify none of the free parameters: each is fixed at its prior median "
                  "(its start without a prior); the calibrated model is the prior's.</p>")
     h.append("<p>Intervals from the profile likelihood (docs/calibrate.md, \"Intervals\"); a parameter whose "
-             "interval from the data alone is wider than a factor 10 is unidentified: fixed at its prior median and "
-             "the fit redone without it. The target: every identified parameter's interval within x/÷ 3 of its "
+             "interval from the data alone is wider than a factor 10, or reaches both its bounds, is unidentified: "
+             "fixed at its prior median and the fit redone without it. The target: every identified parameter's interval within x/÷ 3 of its "
              "value.</p>")
     h.append(parameters_html(acc))
     w = ctx["weight"]

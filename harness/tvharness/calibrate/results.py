@@ -112,9 +112,9 @@ def _context(S, ev, refined, g, view, by_run, date, interrupted) -> dict:
     for r, sb, sa in zip(g.train + g.test, sims_before, sims_after):
         pr = bl.baseline_predictions(r, B, fitted_bl)
         if not isinstance(sb, str):
-            pr["FMU default"] = bl.fmu_prediction(sb, cm_before)
+            pr["FMU default"] = bl.fmu_prediction(sb, cm_before, r)
         if not isinstance(sa, str):
-            pr["FMU calibrated"] = bl.fmu_prediction(sa, gfit.current_model)
+            pr["FMU calibrated"] = bl.fmu_prediction(sa, gfit.current_model, r)
         preds[r.name] = pr
         scores[r.name] = {m: bl.score(r, p) for m, p in pr.items()}
     cal_params = {**g.vehicle, **spec.fixed, **g.group.fixed, **theta}

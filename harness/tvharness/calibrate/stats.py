@@ -29,7 +29,8 @@ wide as the exact profile's.
 **Identifiability** is the data's: the same profile without the prior term (the likelihood
 alone), around the data's own conditional optimum. A parameter whose data-alone interval is
 wider than a factor :data:`UNIDENTIFIED_FACTOR` (upper / lower; for a parameter that can reach 0,
-an interval reaching 0) is unidentified: fixed at its prior median (its start without a prior)
+an interval reaching 0), or that reaches both its bounds, is unidentified: fixed at its prior
+median (its start without a prior)
 and the fit redone without it (:func:`unidentified`). The reported interval of an identified
 parameter is the posterior's (prior and data); :data:`TARGET_FACTOR` is the issue's target for it.
 """
@@ -373,12 +374,15 @@ def profiles(problem, z, res, J, lam: float, modes=("post", "data")) -> dict:
 def judge(var, value: float, post: tuple, data: tuple) -> dict:
     """One parameter's account: its intervals, identified or not, the factor-3 target."""
     lo_d, hi_d = data[0], data[1]
+    # the data exclude no value of the bounds (both ends at a bound): not identified whatever the bounds'
+    # ratio (hard bounds [0.5, 2] x an estimate are a factor 4 apart)
+    unbounded = data[2] in ("bound", "open-ended") and data[3] in ("bound", "open-ended")
     if var.lo >= 0 or var.log:
         ratio = hi_d / lo_d if lo_d > 0 else math.inf
-        unidentified = not ratio <= UNIDENTIFIED_FACTOR
+        unidentified = not ratio <= UNIDENTIFIED_FACTOR or unbounded
     else:  # a signed parameter: unidentified when its data-alone interval spans both bounds
         ratio = math.nan
-        unidentified = data[2] in ("bound", "open-ended") and data[3] in ("bound", "open-ended")
+        unidentified = unbounded
     lo_p, hi_p = post[0], post[1]
     within = bool(lo_p > 0 and value / lo_p <= TARGET_FACTOR and hi_p / value <= TARGET_FACTOR) if value > 0 else False
     return {"ci95": [lo_p, hi_p], "ci95_ends": [post[2], post[3]], "data_ci95": [lo_d, hi_d],

@@ -28,6 +28,21 @@ def _median(xs):
     return statistics.median(xs) if xs else math.nan
 
 
+def rows(folder: Path) -> list[dict]:
+    """The rows of one calibration folder: one, or one per terrain of a multi-terrain calibration
+    (its terrains' sub-folders, named ``<folder>/<terrain>``)."""
+    s = json.loads((Path(folder) / "summary.json").read_text())
+    if "terrains" not in s:
+        return [row(Path(folder))]
+    out = []
+    for t in s["terrains"]:
+        r = row(Path(folder) / t["folder"])
+        r["terrain"] = f"{Path(folder).name}/{t['name']}"
+        r["wall_s"] = s["wall_s"]
+        out.append(r)
+    return out
+
+
 def row(folder: Path) -> dict:
     s = json.loads((folder / "summary.json").read_text())
     held = s["test"]
@@ -65,4 +80,4 @@ def folders(folder) -> list[Path]:
 def table_text(dirs) -> str:
     """The README's table of the calibrations in ``dirs``, with its caption."""
     return ("Held-out runs only; median over them of the yaw-rate RMSE [rad/s]; every model fitted on "
-            "the training runs only.\n\n" + markdown([row(d) for d in dirs]))
+            "the training runs only.\n\n" + markdown([r for d in dirs for r in rows(d)]))
