@@ -200,3 +200,44 @@ def test_the_definition_overrides_the_table_and_none_removes_an_entry():
 def test_bad_prior_entries_are_refused_by_name(entry, message):
     with pytest.raises(InputError, match=message):
         pri.parse_entry("mu_y", entry, "[priors]", "definition")
+
+
+# --- the FMU's own currents -------------------------------------------------------------------
+
+def test_the_fmus_current_outputs_are_the_current_model_as_the_log_senses_them():
+    """With outputs current_L/current_R the residuals are those outputs (no fitted a0 + a1 |F_T|),
+    read as the run's currents.sense says (here 'motoring': 0 while the motor brakes)."""
+    from tvharness.calibrate.data import CalRun
+    from tvharness.calibrate.problem import signal_error
+
+    t = np.arange(50) * 0.1
+    wl = np.where(t < 2.5, 5.0, -5.0)   # the left sprocket reverses half-way
+    run = CalRun("r", None, "", t, wl, np.full_like(t, 5.0), "linear", 0.165, {}, t,
+                 {"current_L": np.full_like(t, 3.0), "current_R": np.full_like(t, 3.0)}, current_sense="motoring")
+    sim = {"current_L": np.full_like(t, 4.0), "current_R": np.full_like(t, -4.0), "F_TL": np.ones_like(t),
+           "F_TR": np.ones_like(t)}
+    e = signal_error(run, sim, "currents", current_model=(100.0, 100.0))  # the linear model is not used
+    left, right = e[:50], e[50:]
+    # left: +4 A while motoring forward (omega > 0), then 4 A against omega < 0: braking, read as 0
+    assert np.allclose(left[t < 2.45], 1.0) and np.allclose(left[t > 2.55], -3.0)
+    assert np.allclose(right, -3.0)  # -4 A at omega > 0: braking throughout
+    run.current_sense = "signed"
+    assert np.allclose(signal_error(run, sim, "currents")[50:], -7.0)
+
+
+def test_the_default_objective_fits_the_currents_when_the_fmu_computes_them(tmp_path):
+    from tvharness.calibrate.spec import DEFAULT_FREE, complete_defaults, load_spec
+
+    p = tmp_path / "d.toml"
+    p.write_text('experiments = ["a.json"]\n')
+    spec = load_spec(p)
+    complete_defaults(spec, {"yaw_rate", "currents"}, fmu_outputs=("yaw_rate", "current_L", "current_R"),
+                      fmu_parameters=("mu_x", "k_t", "I_0"))
+    assert spec.objective == {"yaw_rate": 1.0, "currents": 1.0}
+    assert spec.names() == list(DEFAULT_FREE) + ["mu_x", "k_t", "I_0"]
+    spec = load_spec(p)
+    complete_defaults(spec, {"yaw_rate", "currents"}, fmu_outputs=("yaw_rate", "F_TL", "F_TR"))
+    assert spec.objective == {"yaw_rate": 1.0}  # an FMU without current outputs: today's default
+    spec = load_spec(p)
+    complete_defaults(spec, {"yaw_rate"}, fmu_outputs=("current_L", "current_R"))
+    assert spec.objective == {"yaw_rate": 1.0}  # runs without currents
