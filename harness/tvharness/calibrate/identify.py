@@ -136,6 +136,8 @@ def assess(problem, z, known: dict | None = None) -> tuple[dict, dict]:
         a = judge(v, v.to_theta(z[j]), p["post"], data)
         a.update(value=v.to_theta(z[j]), std_error=st["std_error"][j], wald_ci95=list(st["wald_ci95"][j]),
                  at_bound=v.key in st["at_bound"])
+        if v.prior is not None and not a["data_ci95"][0] <= v.prior.median <= a["data_ci95"][1]:
+            a["prior_conflict"] = True  # the prior's median is a value the data alone exclude
         acc[v.key] = a
     st["ci95"] = [acc[k]["ci95"] if k in acc else list(c) for k, c in zip(st["names"], st["wald_ci95"])]
     return st, acc
@@ -168,8 +170,10 @@ def refine(problem, fit: FitResult, log=None) -> Refined:
                 fixed[v.key] = dict(out.params[v.key], identified=False, value=val, fixed_at=where,
                                     fit_value=v.to_theta(fit.z[j]))
                 if log is not None:
+                    clash = " (outside that interval: prior and data disagree)" if out.params[v.key].get(
+                        "prior_conflict") else ""
                     log(f"calibrate: {v.key} is not identified by the data (95 % interval from the data alone "
-                        f"{a_text(out.params[v.key])}): fixed at {where} {val:.4g}, refitting the others")
+                        f"{a_text(out.params[v.key])}): fixed at {where} {val:.4g}{clash}, refitting the others")
             smaller = problem.without(values)
             z = problem.project(fit.z, smaller)
             problem = smaller

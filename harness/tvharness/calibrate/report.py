@@ -132,8 +132,12 @@ def account_entry(a: dict) -> dict:
              at_bound=bool(a.get("at_bound", False)), shared=bool(a.get("shared", False)))
     if pr is not None:
         d.update(prior=pr.text(), prior_source=pr.source)
-    if a.get("notes"):
-        d["notes"] = list(a["notes"])
+    notes = list(a.get("notes") or [])
+    if a.get("prior_conflict"):
+        notes.append("the prior's median lies outside the data-alone interval: prior and data disagree "
+                     "(revisit the prior)")
+    if notes:
+        d["notes"] = notes
     return d
 
 
@@ -286,7 +290,9 @@ def plot_run(path, ctx, run):
         ax.plot(t, p["current_L"], color="tab:purple", lw=1.3, label="left, calibrated FMU")
         ax.plot(t, p["current_R"], color="tab:brown", lw=1.3, label="right, calibrated FMU")
         ax.set_ylabel("motor current [A]")
-        ax.set_title(f"calibrated FMU's track forces through the current model: RMSE "
+        how = "the calibrated FMU's current outputs" if ctx["own_currents"] else \
+            "the calibrated FMU's track forces through the current model"
+        ax.set_title(f"{how}: RMSE "
                      f"{sc['FMU calibrated']['rmse_current']:.2f} A, R² {sc['FMU calibrated']['r2_current']:.2f}",
                      fontsize=8)
         ax.legend(fontsize=7, loc="upper right", ncol=4)
