@@ -82,6 +82,19 @@ def test_small_calibration_improves_and_writes_a_reproducible_parameter_file(cal
     for k in ("V0", "X0", "Y0", "psi0"):
         assert k not in p
     assert "<html" in (out / "report.html").read_text()[:500].lower()
+    # every free parameter is identified (a profile interval around its value, inside its bounds) or
+    # unidentified (fixed at its prior median, no estimate); the status counts them
+    n_ok = 0
+    for name, p in s["parameters"].items():
+        if p["status"] == "identified":
+            n_ok += 1
+            lo, hi = p["ci95"]
+            assert p["bounds"][0] <= lo <= p["value"] <= hi <= p["bounds"][1], (name, p)
+            assert pf["fitted"][name]["ci95"] == [lo, hi]
+        else:
+            assert p["status"] == "unidentified" and "ci95" not in p and p["data_ci95"][1] / p["data_ci95"][0] > 1
+            assert pf["parameters"][name] == p["value"] and p["fixed_at"] == "its prior median"
+    assert s["status"] == ("converged" if n_ok == 2 else f"identified {n_ok} of 2") or s["fit_status"] != "converged"
 
 
 def test_validate_with_params_and_baselines(calibrated, runs, fmu_path):
