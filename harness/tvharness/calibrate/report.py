@@ -239,6 +239,12 @@ def table_markdown(ctx) -> str:
     return "\n".join(h) + "\n"
 
 
+def prepare_plotting() -> None:
+    """Import matplotlib now (before a long fit), so that a Ctrl-C never lands in its import (a module
+    half imported breaks the report written after the interruption)."""
+    _plt()
+
+
 def _plt():
     import matplotlib
     matplotlib.use("Agg")

@@ -31,7 +31,7 @@ from .fit import run_fit
 from .identify import Refined, refine
 from .priors import load_table, resolve
 from .problem import Problem, Var
-from .report import write_outputs
+from .report import prepare_plotting, write_outputs
 from .results import group_results
 from .spec import CURRENT_OUTPUTS, RUN_PARAMETERS, SpecError, complete_defaults, load_spec, resolve_bounds
 
@@ -309,6 +309,7 @@ def calibrate(spec_path, fmu, out, workers=None, scheduler=None, connect_timeout
     description of the fit (default: none); ``progress``: a progress bar on stderr."""
     t_start = time.perf_counter()
     S = setup(spec_path, fmu, out)
+    prepare_plotting()
     bar = _progress_bar(S) if progress else None
     ref = {}
 
@@ -334,17 +335,32 @@ def calibrate(spec_path, fmu, out, workers=None, scheduler=None, connect_timeout
         if bar is not None:
             bar.close()
             bar = None
-        ctxs, overall = group_results(S, ev, refined, strict)
-        overall["wall_s"] = time.perf_counter() - t_start
-        for c in ctxs:
-            c["wall_s"] = overall["wall_s"]
-        summ = write_outputs(out, S.inputs, ctxs, overall, write_folder)
+        ctxs, summ = _write(S, ev, refined, strict, out, t_start)
     finally:
         if bar is not None:
             bar.close()
         ev.close_all()
     return Outcome(exit_code(refined, strict), out, refined.fit, ctxs[0]["scores"] if len(ctxs) == 1 else {},
                    summ, refined)
+
+
+def _write(S: Setup, ev, refined: Refined, strict: bool, out, t_start: float):
+    """The results at the best point and DIR. A Ctrl-C while they are made marks the calibration
+    interrupted and makes them again in this process (the best point is written); a second one
+    gives up (nothing written)."""
+    for attempt in (0, 1):
+        try:
+            ctxs, overall = group_results(S, ev, refined, strict)
+            overall["wall_s"] = time.perf_counter() - t_start
+            for c in ctxs:
+                c["wall_s"] = overall["wall_s"]
+            return ctxs, write_outputs(out, S.inputs, ctxs, overall, write_folder)
+        except KeyboardInterrupt:
+            if attempt:
+                raise
+            refined.interrupted = True
+            refined.fit.status, refined.fit.message = "interrupted", "interrupted (Ctrl-C) while writing the results"
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def _progress_bar(S: Setup):

@@ -50,7 +50,7 @@ def main(args) -> int:
                       connect_timeout=args.scheduler_timeout, progress=not args.no_progress,
                       log=say, strict=args.strict)
     except KeyboardInterrupt:
-        print("calibrate: interrupted before a point was evaluated; nothing written", file=sys.stderr)
+        print("calibrate: interrupted (before a point was evaluated, or twice): nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         if old is not None:
