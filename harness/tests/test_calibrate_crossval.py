@@ -138,3 +138,15 @@ def test_crossval_bad_input_exits_2_and_writes_nothing(runs, fmu_path):
     (mine / "notes.txt").write_text("mine")
     r = tv("crossval", "one.toml", "--fmu", fmu_path, "--out", "mine", "--no-progress", cwd=runs)
     assert r.returncode == 2 and (mine / "notes.txt").read_text() == "mine" and len(list(mine.iterdir())) == 1
+
+
+def test_crossval_table_pools_the_studies_of_a_folder(study, runs):
+    _, out = study
+    r = tv("crossval-table", runs, "--out", runs / "cv_table.md", cwd=runs)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    text = (runs / "cv_table.md").read_text()
+    m = s["terrains"]["sandy_loam"]["yaw_rate"]
+    assert f"| sandy_loam | 3 | {m['FMU']:.4g} / {m['B_eff']:.4g} |" in text and "| **all** | 3 |" in text
+    r = tv("crossval-table", runs / "nothing_here", cwd=runs)
+    assert r.returncode == 2 and "no crossval study" in r.stderr

@@ -19,7 +19,6 @@ from __future__ import annotations
 import copy
 import math
 import os
-import statistics
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,7 +31,7 @@ from ..outdir import check_out, write_folder
 from ..sweep.execute import DaskPool, LocalPool, connect, file_sha
 from ..sweep.scratch import Scratch
 from . import data as cdata
-from .cvreport import write_crossval
+from .cvreport import medians, summarise, write_crossval  # noqa: F401 (medians: re-exported)
 from .evaluate import InProcess
 from .problem import fit_current_model
 from .results import group_view
@@ -270,40 +269,6 @@ class FoldPool:
             self.runner.close()
             self.runner = None
         self.scratch.close()
-
-
-def _median(xs):
-    xs = [x for x in xs if x is not None and isinstance(x, (int, float)) and math.isfinite(x)]
-    return statistics.median(xs) if xs else math.nan
-
-
-def _ratio(a, b):
-    return a / b if math.isfinite(a) and math.isfinite(b) and b > 0 else math.nan
-
-
-def medians(recs) -> dict:
-    """Medians over folds: the yaw-rate RMSE of the FMU and of B_eff, their ratio (of the medians)
-    and the median of the per-fold ratios; the same for the currents against the regression."""
-    def col(model, metric):
-        return [r["scores"].get(model, {}).get(metric, math.nan) for r in recs if r.get("scores")]
-
-    fy, by = col("FMU calibrated", "rmse_yaw_rate"), col("B_eff", "rmse_yaw_rate")
-    fc, rc = col("FMU calibrated", "rmse_current"), col("current regression", "rmse_current")
-    out = {"folds": len(recs), "failed": sum(1 for r in recs if r.get("status") == "failed"),
-           "yaw_rate": {"FMU": _median(fy), "B_eff": _median(by)},
-           "current": {"FMU": _median(fc), "regression": _median(rc)}}
-    out["yaw_rate"]["ratio"] = _ratio(out["yaw_rate"]["FMU"], out["yaw_rate"]["B_eff"])
-    out["yaw_rate"]["median_fold_ratio"] = _median([_ratio(a, b) for a, b in zip(fy, by)])
-    out["current"]["ratio"] = _ratio(out["current"]["FMU"], out["current"]["regression"])
-    out["current"]["median_fold_ratio"] = _median([_ratio(a, b) for a, b in zip(fc, rc)])
-    return out
-
-
-def summarise(recs, folds) -> dict:
-    """Per terrain and overall (see :func:`medians`)."""
-    terrains = list(dict.fromkeys(f.terrain for f in folds))
-    return {"terrains": {t: medians([r for r in recs if r.get("terrain") == t]) for t in terrains},
-            "overall": medians(recs)}
 
 
 @dataclass

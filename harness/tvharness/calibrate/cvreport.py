@@ -12,6 +12,7 @@ import html
 import io
 import json
 import math
+import statistics
 from pathlib import Path
 from urllib.parse import quote
 
@@ -22,6 +23,40 @@ from ..experiment import file_stem
 FORMAT = "tvharness-crossval/1"
 #: the issue's targets: median held-out RMSE ratios
 TARGET_YAW, TARGET_CURRENT = 0.8, 0.8
+
+
+def _median(xs):
+    xs = [x for x in xs if x is not None and isinstance(x, (int, float)) and math.isfinite(x)]
+    return statistics.median(xs) if xs else math.nan
+
+
+def _ratio(a, b):
+    return a / b if math.isfinite(a) and math.isfinite(b) and b > 0 else math.nan
+
+
+def medians(recs) -> dict:
+    """Medians over folds: the yaw-rate RMSE of the FMU and of B_eff, their ratio (of the medians)
+    and the median of the per-fold ratios; the same for the currents against the regression."""
+    def col(model, metric):
+        return [r["scores"].get(model, {}).get(metric, math.nan) for r in recs if r.get("scores")]
+
+    fy, by = col("FMU calibrated", "rmse_yaw_rate"), col("B_eff", "rmse_yaw_rate")
+    fc, rc = col("FMU calibrated", "rmse_current"), col("current regression", "rmse_current")
+    out = {"folds": len(recs), "failed": sum(1 for r in recs if r.get("status") == "failed"),
+           "yaw_rate": {"FMU": _median(fy), "B_eff": _median(by)},
+           "current": {"FMU": _median(fc), "regression": _median(rc)}}
+    out["yaw_rate"]["ratio"] = _ratio(out["yaw_rate"]["FMU"], out["yaw_rate"]["B_eff"])
+    out["yaw_rate"]["median_fold_ratio"] = _median([_ratio(a, b) for a, b in zip(fy, by)])
+    out["current"]["ratio"] = _ratio(out["current"]["FMU"], out["current"]["regression"])
+    out["current"]["median_fold_ratio"] = _median([_ratio(a, b) for a, b in zip(fc, rc)])
+    return out
+
+
+def summarise(recs, folds) -> dict:
+    """Per terrain and overall (see :func:`medians`)."""
+    terrains = list(dict.fromkeys(f.terrain for f in folds))
+    return {"terrains": {t: medians([r for r in recs if r.get("terrain") == t]) for t in terrains},
+            "overall": medians(recs)}
 
 
 def _e(x) -> str:
@@ -193,3 +228,27 @@ def write_crossval(out, inputs, base, folds, records, summ, write_folder) -> Non
         (tmp / "report.html").write_text(_html(summ, rows, figs, base.spec.text), encoding="utf-8")
 
     write_folder(out, "crossval", fill, inputs)
+
+
+def combined(dirs) -> dict:
+    """The per-terrain and overall medians of several crossval folders (``DIR/summary.json``
+    each): their folds pooled (:func:`medians` over all of them)."""
+    folds, terrains = [], {}
+    for d in dirs:
+        s = json.loads((Path(d) / "summary.json").read_text())
+        folds += s["folds"]
+        for t in s["terrains"]:
+            terrains.setdefault(t, []).extend(f for f in s["folds"] if f.get("terrain") == t)
+    return {"terrains": {t: medians(fs) for t, fs in terrains.items()}, "overall": medians(folds)}
+
+
+def folders(folder) -> list:
+    """The crossval folders under ``folder`` (each with a summary.json of this format), sorted."""
+    out = []
+    for p in sorted(Path(folder).glob("*/summary.json")):
+        try:
+            if json.loads(p.read_text()).get("format") == FORMAT:
+                out.append(p.parent)
+        except (OSError, ValueError):
+            continue
+    return out

@@ -25,13 +25,14 @@ from ..errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, InputError
 REPORT_BUGS_TO = ("the TrackedVehicle project's issue tracker (with the command line, the "
                   "message and the traceback below)")
 
-from . import (bench, borealtc, calibrate, calibrate_table, crossval, export, generate, imports, linearize,
-               manoeuvres, sweep, track, validate)
+from . import (bench, borealtc, calibrate, calibrate_table, crossval, crossval_table, export, generate, imports,
+               linearize, manoeuvres, sweep, track, validate)
 
 MODULES = {"manoeuvres": manoeuvres, "validate": validate, "generate": generate,
            "borealtc": borealtc, "sweep": sweep, "bench": bench,
            "linearize": linearize, "track": track, "import": imports,
-           "calibrate": calibrate, "calibrate-table": calibrate_table, "crossval": crossval, "export-fmu": export}
+           "calibrate": calibrate, "calibrate-table": calibrate_table, "crossval": crossval, "crossval-table": crossval_table,
+           "export-fmu": export}
 SUBCOMMANDS = list(MODULES)
 
 
