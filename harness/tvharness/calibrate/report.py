@@ -352,6 +352,7 @@ th{background:#f4f4f4;font-weight:600}td.num{text-align:right;white-space:nowrap
 td.best{background:#c8f0c8}td.worse{background:#f8dede}tr.test td.role{background:#dcdcf8}
 .FAIL{color:#b00;font-weight:bold}.ok{color:#070;font-weight:bold}.warn{color:#8a5a00}
 img.fig{max-width:100%;height:auto}pre{white-space:pre-wrap;font-size:11px;background:#f8f8f8;padding:6px}
+td.nw{white-space:nowrap;overflow-wrap:normal}td.src{min-width:14em}
 """
 
 
@@ -442,7 +443,7 @@ def _html_cross_validation(h, ctx, summ) -> None:
                 if mm == best:
                     c += " best"
                 elif mm == "FMU calibrated" and metric != "r2_current" and math.isfinite(v) and any(
-                        fin.get(k, math.inf) < v for k in ("kinematic", "B_eff", "ICR")):
+                        fin.get(k, math.inf) < v for k in ("kinematic", "B_eff", "ICR", "current regression")):
                     c += " worse"
                 cells.append(f"<td class='{c}'>{_e(_f(v))}</td>")
             h.append(f"<tr class='{role}'><td>{_e(r.name)}</td><td class='role'>{role}</td>" + "".join(cells) + "</tr>")
@@ -460,14 +461,14 @@ def _html_cross_validation(h, ctx, summ) -> None:
 
 def _interval(ci, ends=("", "")) -> str:
     lo, hi = ci
-    mark = ["≤ " if ends[0] == "bound" else "", " (bound)" if ends[1] == "bound" else ""]
-    return f"{mark[0]}{_f(lo)} … {_f(hi)}{mark[1]}"
+    mark = [" (bound)" if e == "bound" else (" (open)" if e == "open-ended" else "") for e in ends]
+    return f"{_f(lo)}{mark[0]} … {_f(hi)}{mark[1]}"
 
 
 def parameters_html(accounts: dict) -> str:
     """The parameter table: identified ones with value, posterior and data-alone intervals and the
     factor-3 target; unidentified ones as UNIDENTIFIED with where they were fixed (no estimate)."""
-    h = ["<table><tr><th>parameter</th><th>unit</th><th>prior</th><th>status</th><th>value</th>"
+    h = ["<table><tr><th>name</th><th>unit</th><th>prior</th><th>status</th><th>value</th>"
          "<th>95 % interval (profile: prior and data)</th><th>within x/÷ 3 of the value</th>"
          "<th>95 % interval from the data alone (upper / lower)</th><th>Wald 95 % (std error)</th><th>start</th>"
          "<th>bounds</th><th>note</th></tr>"]
@@ -482,14 +483,14 @@ def parameters_html(accounts: dict) -> str:
             list(d.get("notes", []))
         if d["status"] == "identified":
             ok = d["within_factor_3"]
-            cells = (f"<td class='ok'>identified</td><td class='num'><b>{_e(_f(d['value']))}</b></td>"
+            cells = (f"<td class='ok nw'>identified</td><td class='num'><b>{_e(_f(d['value']))}</b></td>"
                      f"<td class='num'>{_e(_interval(d['ci95'], d['ci95_ends']))}</td>"
                      f"<td class='{'ok' if ok else 'FAIL'}'>{'yes' if ok else 'no'}</td><td class='num'>{_e(data)}</td>"
                      f"<td class='num'>{_e(_interval(d['wald_ci95']))} ({_e(_f(d['std_error'], 2))})</td>")
         else:
-            cells = (f"<td class='FAIL'>UNIDENTIFIED</td><td class='warn'>fixed at {_e(d['fixed_at'])} "
+            cells = (f"<td class='FAIL nw'>UNIDENTIFIED</td><td class='warn'>fixed at {_e(d['fixed_at'])} "
                      f"{_e(_f(d['value']))}</td><td>–</td><td>–</td><td class='num'>{_e(data)}</td><td>–</td>")
-        h.append(f"<tr><td>{_e(n)}</td><td>{_e(d['unit'])}</td><td>{prior}</td>{cells}"
+        h.append(f"<tr><td class='nw'>{_e(n)}</td><td class='nw'>{_e(d['unit'])}</td><td class='src'>{prior}</td>{cells}"
                  f"<td class='num'>{_e(_f(d['start']))}</td><td class='num'>{_e(_f(d['bounds'][0]))} … "
                  f"{_e(_f(d['bounds'][1]))}</td><td class='warn'>{_e('; '.join(notes))}</td></tr>")
     h.append("</table>")
@@ -524,10 +525,11 @@ def _html_parameters(h, ctx, summ) -> None:
     if fit.current_model is not None:
         h.append(f"<p>Current model (fitted on the training runs): I = {fit.current_model[0]:.3f} A + "
                  f"{fit.current_model[1]:.4f} A/N · |F_T| per track.</p>")
-    h.append(f"<p>Standard errors from the Jacobian at the optimum, s² (JᵀJ)⁻¹, inflated by "
-             f"{_f(st.get('autocorrelation_inflation'), 3)} for the residuals' autocorrelation "
-             f"(the samples are {1 / spec.sample_hz:g} s apart); condition number of JᵀJ "
-             f"{_f(st.get('condition_number'), 3)}.</p>")
+    h.append(f"<p>The likelihood's scale λ = s² τ = {_f(st.get('lambda'), 3)}: the residuals' mean square s² = "
+             f"{_f(st.get('s2'), 3)} (in scale units) times τ = {_f(st.get('autocorrelation_inflation'), 3)}, their "
+             f"integrated autocorrelation (the samples are {1 / spec.sample_hz:g} s apart). The profile intervals "
+             "end where −log posterior rises by 1.92; the Wald errors are λ (JᵀWJ + prior rows)⁻¹ at the optimum "
+             f"(condition number {_f(st.get('condition_number'), 3)}).</p>")
     names = st.get("names", [])
     corr = st.get("correlation", [])
     if names and corr:
@@ -626,8 +628,9 @@ def where_it_loses(ctx) -> list[str]:
         if c is None:
             out.append(f"{r.name}: the calibrated FMU could not run it")
             continue
-        for metric in ("rmse_yaw_rate", "rmse_heading", "final_heading_error"):
-            better = [(k, sc[k][metric]) for k in ("kinematic", "B_eff") if k in sc and sc[k][metric] < c[metric]]
+        for metric in ("rmse_yaw_rate", "rmse_heading", "final_heading_error", "rmse_current"):
+            rivals = ("current regression",) if metric == "rmse_current" else ("kinematic", "B_eff")
+            better = [(k, sc[k][metric]) for k in rivals if k in sc and sc[k][metric] < c[metric]]
             if better:
                 k, v = min(better, key=lambda kv: kv[1])
                 role = "held out" if r in ctx["test"] else "training"
