@@ -241,3 +241,15 @@ def test_the_default_objective_fits_the_currents_when_the_fmu_computes_them(tmp_
     spec = load_spec(p)
     complete_defaults(spec, {"yaw_rate"}, fmu_outputs=("current_L", "current_R"))
     assert spec.objective == {"yaw_rate": 1.0}  # runs without currents
+
+
+def test_a_terrain_parameters_profile_reoptimises_its_terrain_and_a_shared_ones_everything():
+    from tvharness.calibrate.stats import nuisance
+
+    vs = [Var("mu_y@a", "mu_y", 0, 0.1, 1, 0.5, True), Var("mu_y@b", "mu_y", 1, 0.1, 1, 0.5, True),
+          Var("I", "I", None, 1, 10, 5, True), Var("k@a", "k", 0, 0.01, 1, 0.1, True),
+          Var("offset:r0", "", None, -1, 1, 0, False, run=0), Var("offset:r1", "", None, -1, 1, 0, False, run=1)]
+    P = SimpleNamespace(vars=vs, n_groups=2, groups=[0, 1])
+    assert list(nuisance(P, 0)) == [3, 4]            # mu_y@a: terrain a's k and its run's offset
+    assert list(nuisance(P, 1)) == [5]               # mu_y@b: terrain b's run's offset
+    assert list(nuisance(P, 2)) == [0, 1, 3, 4, 5]   # I (shared): everything else
