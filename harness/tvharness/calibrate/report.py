@@ -18,6 +18,7 @@ import numpy as np
 from .. import baselines as bl
 from ..experiment import file_stem
 from ..fmu.variables import read_description
+from ..ssp import ssv_text
 from . import params as pfile
 from .spec import SIGNALS
 
@@ -370,7 +371,7 @@ def _html(ctx, summ, figs) -> str:
              f"Status: <span class='{cls}'>{_e(st)}</span> (the fit: {_e(fit.status)}, {_e(fit.message)}). Robust cost "
              f"{_f(fit.cost0)} at the start → {_f(fit.cost)}; {fit.evaluations} residual evaluations, "
              f"{fit.simulations} simulations ({fit.failed_simulations} failed) on {_e(ctx['where'])}; "
-             f"{ctx['wall_s']:.1f} s in all. Files: <a href='params.toml'>params.toml</a>, "
+             f"{ctx['wall_s']:.1f} s in all. Files: <a href='params.toml'>params.toml</a> (as SSP 1.0: <a href='params.ssv'>params.ssv</a>), "
              "<a href='summary.json'>summary.json</a>, <a href='table.md'>table.md</a>, "
              "<a href='table.csv'>table.csv</a>.</p>")
     if ctx["interrupted"]:
@@ -690,6 +691,10 @@ def fill_terrain(tmp: Path, ctx, summ) -> None:
     """One calibration's (one terrain's) files in the folder ``tmp``."""
     doc, comments = _params_doc(ctx)
     (tmp / "params.toml").write_text(pfile.dumps(doc, comments), encoding="utf-8")
+    name = f"calibration {ctx['spec'].path.stem}" + (f" {ctx['group']}" if ctx["multi"] else "")
+    (tmp / "params.ssv").write_text(ssv_text(doc["parameters"], ctx["fmu"], name=name,
+                                             description="tvharness calibrate: params.toml's [parameters]"),
+                                    encoding="utf-8")
     figs = {"steady": "steady_yaw.png"}
     plot_steady(tmp / figs["steady"], ctx)
     for r in ctx["train"] + ctx["test"]:
