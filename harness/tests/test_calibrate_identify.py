@@ -247,3 +247,62 @@ def test_a_shared_parameter_must_start_alike_on_every_terrain(real, fmu_path):
     no_traceback(r)
     assert r.returncode == 2 and "I is shared across the terrains but starts at 5.95" in r.stderr, r.stderr
     assert not (real / "bad_out").exists()
+
+
+# --- the FMU's own currents (issue 16 item 1) ----------------------------------------------------
+
+def _has_currents(fmu) -> bool:
+    from tvharness.fmu import read_description
+    return {"current_L", "current_R"} <= set(read_description(fmu).outputs)
+
+
+CUR_SPEC = '''experiments = ["synthetic_ice_11.json", "synthetic_ice_09.json"]
+[parameters]
+mu_y = {}
+k_y = {}
+I = {}
+k_t = {}
+I_0 = { min = 0.0, max = 5.0 }
+[objective]
+yaw_rate = 1.0
+currents = 1.0
+[fixed]
+phi = 0.14
+k = 0.02
+c = 0.0
+[priors]
+defaults = false
+mu_y = { median = 0.2, factor = 2.0, source = "test" }
+k_y = { median = 0.015, factor = 4.0, source = "test" }
+I = { median = 5.95, factor = 1.5, min = 2.975, max = 11.9, source = "test" }
+[fit]
+starts = 1
+max_nfev = 40
+'''
+
+
+def test_the_fmus_own_currents_identify_the_drivetrain(tmp_path, fmu_path):
+    """Synthetic runs whose yaw rate and currents are the FMU's (known parameters, drivetrain
+    included, plus noise): yaw rate and currents fitted jointly through the FMU's current outputs
+    (no second current model) recover the truth, k_t and I_0 included."""
+    if not _has_currents(fmu_path):
+        pytest.skip("SKIPPED: the FMU has no current outputs (current_L, current_R) yet: issue 16 item 1, the "
+                    "drivetrain in the FMU")
+    from tvharness.fmu.variables import parameters as declared
+    d = declared(fmu_path)
+    i0 = float(d["I_0"].start)
+    truth = {**TRUTH, "k_t": 1.6 * float(d["k_t"].start), "I_0": 2 * i0 if i0 > 0 else 0.5}
+    for i, stem in enumerate(("ice_11", "ice_09")):
+        make_run(stem, tmp_path, {**truth, **FIXED}, fmu_path, sigma=SIGMA, tau=TAU, seed=200 + i, current_sigma=0.3)
+    (tmp_path / "cur.toml").write_text(CUR_SPEC)
+    r = tv("calibrate", "cur.toml", "--fmu", fmu_path, "--out", "cur", "--no-progress", "--workers", "2", cwd=tmp_path)
+    no_traceback(r)
+    assert r.returncode in (0, 1), r.stderr
+    s = json.loads((tmp_path / "cur" / "summary.json").read_text())
+    assert s["targets"]["current_model"] == "the FMU's own outputs"
+    pf = tomllib.loads((tmp_path / "cur" / "params.toml").read_text())
+    assert "current_model" not in pf  # the FMU's outputs are the current model
+    for name in ("k_t", "I_0", "mu_y", "I"):
+        p = s["parameters"][name]
+        assert p["status"] == "identified", (name, p)
+        assert p["ci95"][0] < truth[name] < p["ci95"][1], (name, truth[name], p)

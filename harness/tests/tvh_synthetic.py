@@ -32,8 +32,11 @@ def ar1(n: int, dt: float, sigma: float, tau: float, rng) -> np.ndarray:
     return x
 
 
-def make_run(stem: str, out_dir: Path, truth: dict, fmu, *, sigma=0.01, tau=0.3, seed=0, name=None) -> Path:
-    """A synthetic copy of shipped run ``stem`` in ``out_dir`` (see the module doc); its metadata path."""
+def make_run(stem: str, out_dir: Path, truth: dict, fmu, *, sigma=0.01, tau=0.3, seed=0, name=None,
+             current_sigma=None) -> Path:
+    """A synthetic copy of shipped run ``stem`` in ``out_dir`` (see the module doc); its metadata path.
+    ``current_sigma`` (A): the wheel log's currents replaced too, by the FMU's own current outputs
+    (``current_L``, ``current_R``, signed) plus white noise of that standard deviation."""
     from tvharness.calibrate import data as cdata
     from tvharness.calibrate.evaluate import RunInputs, simulate_task
     from tvharness.experiment import load_experiment
@@ -41,8 +44,7 @@ def make_run(stem: str, out_dir: Path, truth: dict, fmu, *, sigma=0.01, tau=0.3,
 
     out_dir = Path(out_dir)
     name = name or f"synthetic_{stem}"
-    for suffix in (".pro.csv",):
-        shutil.copy(DATA / f"{stem}{suffix}", out_dir / f"{name}{suffix}")
+    shutil.copy(DATA / f"{stem}.pro.csv", out_dir / f"{name}.pro.csv")
     meta = json.loads((DATA / f"{stem}.json").read_text())
     exp = load_experiment(DATA / f"{stem}.json", fmu=fmu)
     run = cdata.prepare(exp, 10.0)
@@ -50,8 +52,16 @@ def make_run(stem: str, out_dir: Path, truth: dict, fmu, *, sigma=0.01, tau=0.3,
     with FmuRunner(fmu) as runner:
         sim = simulate_task(runner, RunInputs(run.t_in, run.omega_L, run.omega_R, run.interpolation, t_imu),
                             {**exp.parameters, **truth}, 0.0, ("yaw_rate",))
+        cur = None
+        if current_sigma is not None:
+            t_pro = np.loadtxt(DATA / f"{stem}.pro.csv", delimiter=",", skiprows=1)[:, 0]
+            cur = simulate_task(runner, RunInputs(run.t_in, run.omega_L, run.omega_R, run.interpolation, t_pro),
+                                {**exp.parameters, **truth}, 0.0, ("current_L", "current_R"))
+            assert not isinstance(cur, str), cur
     assert not isinstance(sim, str), sim
     rng = np.random.default_rng(seed)
+    if cur is not None:
+        _write_currents(out_dir / f"{name}.pro.csv", cur, current_sigma, rng)
     gz = sim["yaw_rate"] + ar1(len(t_imu), 0.01, sigma, tau, rng)
     with open(out_dir / f"{name}.imu.csv", "w") as f:
         f.write("time,wz,ax,ay,az\n")
@@ -63,9 +73,25 @@ def make_run(stem: str, out_dir: Path, truth: dict, fmu, *, sigma=0.01, tau=0.3,
                                         "from": stem}}
     meta["files"]["imu"]["path"] = f"{name}.imu.csv"
     meta["files"]["pro"]["path"] = f"{name}.pro.csv"
+    if cur is not None:
+        meta["currents"]["sense"] = "signed"
     rc = meta["reconstruction"]
     rc.pop("lowpass_hz", None)
     rc["gyro_bias"] = "none"
     p = out_dir / f"{name}.json"
     p.write_text(json.dumps(meta, indent=1))
     return p
+
+
+def _write_currents(path: Path, cur: dict, sigma: float, rng) -> None:
+    """The wheel log's currents (columns curL, curR) replaced by the FMU's, plus noise."""
+    lines = path.read_text().splitlines()
+    head = lines[0].split(",")
+    il, ir = head.index("curL"), head.index("curR")
+    out = [lines[0]]
+    for k, line in enumerate(lines[1:]):
+        f = line.split(",")
+        f[il] = f"{cur['current_L'][k] + rng.normal(0, sigma):.3f}"
+        f[ir] = f"{cur['current_R'][k] + rng.normal(0, sigma):.3f}"
+        out.append(",".join(f))
+    path.write_text("\n".join(out) + "\n")

@@ -98,6 +98,9 @@ DEFAULT_BOUNDS = {
     "mu_y": (0.02, 3.0), "k_y": (1e-3, 2.0), "phi": (0.02, 1.3), "k": (1e-3, 2.0),
     "I": ("x", 0.2, 5.0), "mu_x": (0.0, 0.5), "b": ("x", 0.5, 2.0), "l": ("x", 0.5, 2.0),
     "m": ("x", 0.5, 2.0), "c": (0.0, 1e5), "A": ("x", 0.2, 5.0),
+    # the drivetrain (docs/model.md eqs (24)-(27)); the efficiency's physical range
+    "k_t": ("x", 0.2, 5.0), "I_0": ("x", 0.2, 5.0), "gear_ratio": ("x", 0.5, 2.0), "eta_gear": (0.3, 1.0),
+    "R_a": ("x", 0.2, 5.0), "tau_c": ("x", 0.1, 10.0), "b_v": ("x", 0.1, 10.0),
 }
 #: parameters that describe one run, not the vehicle: never free, never in a parameter file
 RUN_PARAMETERS = ("V0", "X0", "Y0", "psi0")
@@ -497,7 +500,7 @@ def complete_defaults(spec: CalibSpec, runs_have: set, fmu_outputs=(), fmu_param
             add += [n for n in DEFAULT_FREE_DRIVETRAIN if n in fmu_parameters]
         for n in add:
             if n not in spec.names() and n not in spec.fixed:
-                d = DEFAULT_BOUNDS.get(n, ("x", 0.2, 5.0))
+                d = DEFAULT_BOUNDS[n]
                 if d[0] == "x":
                     spec.free.append(Free(n, math.nan, math.nan, None, False, relative=(d[1], d[2])))
                 else:
