@@ -44,9 +44,13 @@ def runs(tmp_path_factory):
     return d
 
 
+# yaw rate only: the default objective adds the currents when the FMU computes them, and these runs' drivetrain
+# parameters are the FMU's (the paper's vehicle) until they are re-imported with the Husky's
 SMALL = f'''experiments = ["{TRAIN}.json"]
 test = ["{TEST}.json"]
 parameters = ["mu_y", "k_y"]
+[objective]
+yaw_rate = 1.0
 [fit]
 starts = 1
 max_nfev = 12
@@ -223,7 +227,7 @@ def test_logs_that_do_not_overlap(runs, fmu_path):
 
 def test_a_fit_that_does_not_converge_saves_the_best_point_and_exits_1(runs, fmu_path):
     r, d = _bad(runs, fmu_path, "nfev", f'experiments = ["{TRAIN}.json"]\nparameters = ["mu_y"]\n'
-                                        '[fit]\nstarts = 1\nmax_nfev = 1\n')
+                                        '[objective]\nyaw_rate = 1.0\n[fit]\nstarts = 1\nmax_nfev = 1\n')
     assert r.returncode == 1, r.stderr
     assert "did not converge" in r.stderr and "best point is saved" in r.stderr
     pf = tomllib.loads((d / "cal" / "params.toml").read_text())

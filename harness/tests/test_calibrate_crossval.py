@@ -71,6 +71,8 @@ def test_every_run_is_left_out_once_and_never_trains_its_own_fold(runs, fmu_path
 ONE = '''experiments = ["sandy_loam_02.json", "sandy_loam_09a.json"]
 test = ["sandy_loam_09b.json"]
 parameters = ["mu_y"]
+[objective]
+yaw_rate = 1.0
 [fit]
 starts = 1
 max_nfev = 6

@@ -43,6 +43,8 @@ def no_traceback(r):
 SYN_SPEC = '''experiments = ["synthetic_ice_11.json", "synthetic_ice_09.json"]
 test = ["synthetic_ice_06.json"]
 parameters = [{free}]
+[objective]
+yaw_rate = 1.0
 [fixed]
 phi = 0.14
 k = 0.02
@@ -142,6 +144,8 @@ def real(tmp_path_factory):
 
 ONE = '''experiments = ["sandy_loam_09a.json"]
 parameters = ["mu_y"]
+[objective]
+yaw_rate = 1.0
 [priors]
 weight = 1.0
 mu_y = {prior}
@@ -167,6 +171,8 @@ def test_a_tight_prior_pulls_the_estimate_to_its_median(real, fmu_path):
 
 MULTI = '''description = "two terrains, one Husky: I shared"
 parameters = ["mu_y", "I"]
+[objective]
+yaw_rate = 1.0
 [terrains.sandy]
 experiments = ["sandy_loam_09a.json"]
 test = ["sandy_loam_09b.json"]
@@ -261,8 +267,8 @@ CUR_SPEC = '''experiments = ["synthetic_ice_11.json", "synthetic_ice_09.json"]
 mu_y = {}
 k_y = {}
 I = {}
-k_t = {}
-I_0 = { min = 0.0, max = 5.0 }
+k_t = { min = 0.5, max = 10.0, start = 3.2 }
+I_0 = { min = 0.1, max = 8.0, start = 1.5 }
 [objective]
 yaw_rate = 1.0
 currents = 1.0
@@ -270,11 +276,18 @@ currents = 1.0
 phi = 0.14
 k = 0.02
 c = 0.0
+gear_ratio = 1.0
+eta_gear = 0.8
+R_a = 0.3
+tau_c = 0.0
+b_v = 0.0
 [priors]
 defaults = false
 mu_y = { median = 0.2, factor = 2.0, source = "test" }
 k_y = { median = 0.015, factor = 4.0, source = "test" }
 I = { median = 5.95, factor = 1.5, min = 2.975, max = 11.9, source = "test" }
+k_t = { median = 3.2, factor = 1.5, source = "test: tvharness/borealtc.py's Husky" }
+I_0 = { median = 1.5, factor = 2.0, source = "test: tvharness/borealtc.py's Husky" }
 [fit]
 starts = 1
 max_nfev = 40
@@ -288,12 +301,13 @@ def test_the_fmus_own_currents_identify_the_drivetrain(tmp_path, fmu_path):
     if not _has_currents(fmu_path):
         pytest.skip("SKIPPED: the FMU has no current outputs (current_L, current_R) yet: issue 16 item 1, the "
                     "drivetrain in the FMU")
-    from tvharness.fmu.variables import parameters as declared
-    d = declared(fmu_path)
-    i0 = float(d["I_0"].start)
-    truth = {**TRUTH, "k_t": 1.6 * float(d["k_t"].start), "I_0": 2 * i0 if i0 > 0 else 0.5}
+    # the Husky's drivetrain (tvharness/borealtc.py: G = 1, eta 0.8, R_a 0.3, no losses) with k_t and I_0
+    # off its guesses (3.2 N m/A, 1.5 A)
+    husky = {"gear_ratio": 1.0, "eta_gear": 0.8, "R_a": 0.3, "tau_c": 0.0, "b_v": 0.0}
+    truth = {**TRUTH, "k_t": 2.7, "I_0": 2.2}
     for i, stem in enumerate(("ice_11", "ice_09")):
-        make_run(stem, tmp_path, {**truth, **FIXED}, fmu_path, sigma=SIGMA, tau=TAU, seed=200 + i, current_sigma=0.3)
+        make_run(stem, tmp_path, {**truth, **FIXED, **husky}, fmu_path, sigma=SIGMA, tau=TAU, seed=200 + i,
+                 current_sigma=0.3)
     (tmp_path / "cur.toml").write_text(CUR_SPEC)
     r = tv("calibrate", "cur.toml", "--fmu", fmu_path, "--out", "cur", "--no-progress", "--workers", "2", cwd=tmp_path)
     no_traceback(r)
@@ -306,3 +320,48 @@ def test_the_fmus_own_currents_identify_the_drivetrain(tmp_path, fmu_path):
         p = s["parameters"][name]
         assert p["status"] == "identified", (name, p)
         assert p["ci95"][0] < truth[name] < p["ci95"][1], (name, truth[name], p)
+
+
+REAL_CUR = '''experiments = ["sandy_loam_09a.json", "ice_11.json"]
+[parameters]
+mu_y = {}
+k_t = { min = 0.5, max = 10.0, start = 3.2 }
+I_0 = { min = 0.0, max = 8.0, start = 1.5 }
+[objective]
+yaw_rate = 1.0
+currents = 1.0
+[fixed]
+gear_ratio = 1.0
+eta_gear = 0.8
+R_a = 0.3
+tau_c = 0.0
+b_v = 0.0
+[fit]
+starts = 1
+max_nfev = 15
+'''
+
+
+def test_on_the_shipped_runs_the_currents_are_the_fmus_own(real, fmu_path):
+    """The objective's currents through the FMU's current outputs (the Husky drivetrain of
+    tvharness/borealtc.py, its logs read as magnitudes): no fitted current model, and the fit
+    lowers the current residuals from the drivetrain's guesses."""
+    if not _has_currents(fmu_path):
+        pytest.skip("SKIPPED: the FMU has no current outputs (current_L, current_R) yet: issue 16 item 1")
+    for stem in ("sandy_loam_09a", "ice_11"):
+        p = real / f"{stem}.json"
+        m = json.loads(p.read_text())
+        m["currents"]["sense"] = "magnitude"   # what import borealtc now writes
+        p.write_text(json.dumps(m))
+    (real / "cur.toml").write_text(REAL_CUR.replace('"sandy_loam_09a.json", "ice_11.json"', '"sandy_loam_09a.json"'))
+    r = tv("calibrate", "cur.toml", "--fmu", fmu_path, "--out", "cur", "--no-progress", "--workers", "2", cwd=real)
+    no_traceback(r)
+    assert r.returncode in (0, 1), r.stderr
+    s = json.loads((real / "cur" / "summary.json").read_text())
+    pf = tomllib.loads((real / "cur" / "params.toml").read_text())
+    assert "current_model" not in pf and s["targets"]["current_model"] == "the FMU's own outputs"
+    assert s["current_model"] is None
+    assert s["cost"] < s["cost_at_start"]  # from the drivetrain's guesses (k_t 3.2 N m/A, I_0 1.5 A)
+    sc = s["scores"][s["training"][0]]
+    assert math.isfinite(sc["FMU calibrated"]["rmse_current"]) and sc["FMU calibrated"]["rmse_current"] < 5.0
+    assert {"k_t", "I_0"} <= set(pf["fitted"]) and pf["fitted"]["k_t"]["prior"].startswith("lognormal, median 3.2")

@@ -523,7 +523,10 @@ def _html_parameters(h, ctx, summ) -> None:
                  "time maps; a clock rate where the file's time map has one): " +
                  ", ".join(f"{_e(k)} {v:+.3f} s" + (f" and rate {rates[k]:+.2e}" if k in rates else "")
                            for k, v in ctx["fit"].offsets.items()) + ".</p>")
-    if fit.current_model is not None:
+    if ctx["own_currents"]:
+        h.append("<p>Motor currents: the FMU's own outputs current_L, current_R (docs/model.md eqs (24)-(27)), "
+                 "as each run's current log reads them (its currents.sense); no second current model.</p>")
+    elif fit.current_model is not None:
         h.append(f"<p>Current model (fitted on the training runs): I = {fit.current_model[0]:.3f} A + "
                  f"{fit.current_model[1]:.4f} A/N · |F_T| per track.</p>")
     h.append(f"<p>The likelihood's scale λ = s² τ = {_f(st.get('lambda'), 3)}: the residuals' mean square s² = "
