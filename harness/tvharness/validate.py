@@ -162,12 +162,14 @@ def add_baselines(comps, runner, pf=None) -> None:
         B = 2 * float(e.start_values.get("b", math.nan))
         preds = bl.baseline_predictions(r, B, fitted)
         if runner is not None:
+            # the FMU's own currents when it computes them (as the run's log reads them), else the current model
+            own = tuple(o for o in ("current_L", "current_R") if o in runner.outputs)
             sim = simulate_task(runner, RunInputs(r.t_in, r.omega_L, r.omega_R, r.interpolation, r.t),
-                                dict(e.parameters), 0.0, ("yaw_rate", "psi", "ay", "F_TL", "F_TR"))
+                                dict(e.parameters), 0.0, ("yaw_rate", "psi", "ay", "F_TL", "F_TR") + own)
             if isinstance(sim, str):
                 c.warnings.append(f"{e.meta_path}: warning: baselines: the FMU failed on the grid: {sim}")
             else:
-                preds["FMU" + (" (--params)" if pf is not None else "")] = bl.fmu_prediction(sim, cm)
+                preds["FMU" + (" (--params)" if pf is not None else "")] = bl.fmu_prediction(sim, cm, r)
         c.extra["baselines"] = {"note": note, "B": B, **fitted, "grid_hz": BASELINE_GRID_HZ, "grid_points": len(r.t),
                                 "scores": {m: bl.score(r, p) for m, p in preds.items()}}
 
