@@ -4,10 +4,10 @@
 #   make crossval          leave-one-run-out cross-validation of each calibrations/<terrain>.toml:
 #                          out/crossval/<terrain>/ (report.html, summary.json, folds.csv) and
 #                          out/crossval/table.md (every terrain's folds, per terrain and pooled)
-#   make calibrate-multi   the four shipped terrains in one calibration, one Husky (I shared):
+#   make calibrate-multi   the five shipped terrains in one calibration, one Husky (I shared):
 #                          out/calibrate-multi/husky/ (a params.toml per terrain, the combined report)
 #   make crossval-multi    leave-one-run-out of that multi-terrain definition (each fold a joint fit of
-#                          the four terrains): out/crossval-multi/husky/, out/crossval-multi/table.md
+#                          the five terrains): out/crossval-multi/husky/, out/crossval-multi/table.md
 .PHONY: calibrate-multi crossval crossval-multi
 MULTI_DEF        ?= calibrations/multi/husky.toml
 MULTI_NAME       := $(basename $(notdir $(MULTI_DEF)))

@@ -40,3 +40,8 @@ imp SANDY_LOAM 09 sandy_loam_09a 0 11 "Window 0-11 s: the first half of a steady
 imp SANDY_LOAM 09 sandy_loam_09b 11 21.37 "Window 11-21.4 s: the second half of the moving turn of 09a."
 imp SANDY_LOAM 02 sandy_loam_02 0 25 "Window 0-25 s of the 41-s pivot."
 imp SANDY_LOAM 13 sandy_loam_13 0 30 "Window 0-30 s of the 58-s pivot."
+# FLOORING: train 00 0-120 s (moving turns) and 02 (turns, a pivot); held out 09 (turns; its wheel clock drifts
+# by 1 s against the IMU's over the run: the time map)
+imp FLOORING 00 flooring_00 0 120 "Window 0-120 s of the 259-s run (the rest repeats its turns)."
+imp FLOORING 02 flooring_02
+imp FLOORING 09 flooring_09

@@ -18,7 +18,9 @@ import pytest
 from tvh_helpers import REPO, built_fmu, fmu_path  # noqa: F401 (fixture)
 
 DATA = REPO / "data" / "borealtc"
-TRAIN, TEST = "sandy_loam_09a", "sandy_loam_09b"
+# flooring 02 (25 s: turns and a pivot) identifies mu_y and k_y both; one steady turn (sandy loam 09a) would
+# leave them UNIDENTIFIED (one combination of the two sets a steady yaw rate): fixed, the cost unchanged
+TRAIN, TEST = "flooring_02", "sandy_loam_09b"
 
 
 def tv(*args, cwd):
@@ -44,8 +46,7 @@ def runs(tmp_path_factory):
     return d
 
 
-# yaw rate only: the default objective adds the currents when the FMU computes them, and these runs' drivetrain
-# parameters are the FMU's (the paper's vehicle) until they are re-imported with the Husky's
+# yaw rate only (the default objective adds the currents, and k_t and I_0 to the free parameters: slower)
 SMALL = f'''experiments = ["{TRAIN}.json"]
 test = ["{TEST}.json"]
 parameters = ["mu_y", "k_y"]

@@ -26,8 +26,10 @@ from tvh_helpers import REPO, built_fmu, fmu_path  # noqa: F401 (fixture)
 from tvh_synthetic import make_run
 
 DATA = REPO / "data" / "borealtc"
-TRUTH = {"mu_y": 0.25, "k_y": 0.011, "I": 6.2}
-FIXED = {"phi": 0.14, "k": 0.02, "c": 0.0}
+# the Husky's wheel contact (the importer's): the lateral capacity mu_y m g below the traction's m g tan(phi), so
+# that the pivots turn (with mu_y above tan(phi) they stall and the yaw rate no longer depends on mu_y)
+TRUTH = {"mu_y": 0.15, "k_y": 0.011, "I": 6.2}
+FIXED = {"phi": 0.2, "k": 0.02, "c": 0.0}
 SIGMA, TAU = 0.01, 0.3
 
 
@@ -46,7 +48,7 @@ parameters = [{free}]
 [objective]
 yaw_rate = 1.0
 [fixed]
-phi = 0.14
+phi = 0.2
 k = 0.02
 c = 0.0
 [priors]
@@ -163,8 +165,8 @@ def test_a_tight_prior_pulls_the_estimate_to_its_median(real, fmu_path):
         no_traceback(r)
         assert r.returncode in (0, 1), r.stderr
         got[tag] = json.loads((real / tag / "summary.json").read_text())["parameters"]["mu_y"]
-    # without a prior the data take mu_y far above 0.6 (a moving turn on sandy loam: about 1.2)
-    assert got["flat"]["value"] > 0.9 and "prior" not in got["flat"]
+    # without a prior the data take mu_y far from 0.6 (a moving turn on sandy loam, wheel contact: about 0.15)
+    assert abs(math.log(got["flat"]["value"] / 0.6)) > math.log(2) and "prior" not in got["flat"]
     assert abs(math.log(got["tight"]["value"] / 0.6)) < abs(math.log(got["flat"]["value"] / 0.6)) / 3
     assert got["tight"]["prior"] == "lognormal, median 0.6 x/÷ 1.05"
 
@@ -273,7 +275,7 @@ I_0 = { min = 0.1, max = 8.0, start = 1.5 }
 yaw_rate = 1.0
 currents = 1.0
 [fixed]
-phi = 0.14
+phi = 0.2
 k = 0.02
 c = 0.0
 gear_ratio = 1.0

@@ -7,7 +7,8 @@ from tvharness import cli
 
 def test_subcommand_registry_lists_every_command():
     assert cli.SUBCOMMANDS == ["manoeuvres", "validate", "generate", "borealtc", "sweep", "bench", "linearize", "track",
-                               "import", "calibrate", "calibrate-table", "export-fmu", "export-ssp", "crosscheck"]
+                               "import", "calibrate", "calibrate-table", "crossval", "crossval-table", "export-fmu", "export-ssp",
+                               "crosscheck"]
     p = cli.build_parser()
     choices = p._subparsers._group_actions[0].choices
     assert sorted(choices) == sorted(cli.SUBCOMMANDS)

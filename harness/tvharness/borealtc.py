@@ -24,14 +24,16 @@ What the importer decides, and records in ``provenance.import``:
 - **Vehicle**: the Husky parameters below, the terrain's guesses, the shear-displacement
   lateral law (``lateral_law = 1``: no yaw dead zone), ``V0`` from the first wheel speeds.
 
-The Clearpath Husky A200 (skid-steer, modelled as a tracked vehicle with the contact
-spread over the wheelbase). Sources, and which values are guesses:
+The Clearpath Husky A200 (skid-steer: the model's wheel contact, two wheels per side). Sources, and which values are guesses:
 
 - ``m`` = 50 kg: SOURCE.md ("about 50 kg");
 - ``r`` = 0.165 m: the wheel radius, SOURCE.md (it only converts the logged surface
   speeds to rad/s: any value gives the same surface speeds);
 - ``b`` = 0.2775 m: half the 0.555 m track width, SOURCE.md;
 - ``l`` = 0.256 m: half the 0.512 m wheelbase (SOURCE.md: "about 0.51 m");
+- ``contact`` = 1, ``n_wheels`` = 2, ``a_w`` = 0.05 m: the wheel contact (docs/model.md eqs
+  (28)-(31)): two wheels per side at +-l; the 0.33-m tyre's patch length on hard ground is a
+  **guess** (5 cm: a few per cent of its circumference);
 - ``I`` = 5.95 kg m^2: **guess**, a uniform 0.99 x 0.67 m box of 50 kg, m (L^2 + W^2) / 12;
 - ``A`` = 0.05 m^2: **guess** (F_max = A c + m g tan(phi) barely depends on it);
 - drivetrain (docs/model.md eqs (24)-(27); Clearpath's Husky A200 user manual: 24 V battery,
@@ -75,6 +77,8 @@ RUNS = {
 }
 HUSKY = {"m": 50.0, "r": 0.165, "b": 0.2775, "l": 0.256, "I": 5.95, "A": 0.05,
          "lateral_law": 1,
+         # wheel contact (docs/model.md eqs (28)-(31)): 2 wheels per side at +-l, 5-cm patches
+         "contact": 1, "n_wheels": 2, "a_w": 0.05,
          # drivetrain (docs/model.md eqs (24)-(27)): G = 1, so k_t is the torque constant at the wheel
          "gear_ratio": 1.0, "k_t": 3.2, "eta_gear": 0.8, "R_a": 0.3, "I_0": 1.5, "tau_c": 0.0, "b_v": 0.0}
 #: per-terrain guesses, the medians of the calibration's priors (harness/tvharness/calibrate/priors.toml,
