@@ -2,8 +2,8 @@
 //! rebuilt binary.
 //!
 //! `tvharness export-fmu` writes an FMU whose `modelDescription.xml` carries
-//! calibrated start values (and so a GUID of its own: the GUID is a UUID v5 of
-//! the XML) next to the unchanged binary, and `resources/start_values.toml`:
+//! calibrated start values (and so a GUID of its own) next to the unchanged
+//! binary, and `resources/start_values.toml`:
 //!
 //! ```toml
 //! format = "tvharness-start-values/1"
@@ -22,7 +22,16 @@
 //! the binary's variable table, have its type and lie within its declared
 //! range. Anything else refuses the instantiation with a message naming the
 //! file, the line and what is wrong: a calibrated FMU never runs with the
-//! wrong start values. The values become the instance's start values: they
+//! wrong start values.
+//!
+//! **The GUID covers the values.** A calibrated FMU's GUID is
+//! [`values_guid`]: a UUID v5, in a namespace derived from the binary's own
+//! GUID, of the canonical text of its start values ([`canonical`]: sorted by
+//! name, each value's exact bits). The binary recomputes it from the values it
+//! read and compares it with the file's `guid` (and so, in `fmi2Instantiate`,
+//! with the importer's `fmuGUID`): a value edited or truncated after the export
+//! (`mu_y = 0.61` made `0.7`, `r = 0.165` cut to `r = 0.1`) is refused, naming
+//! the file, in Co-Simulation and Model Exchange alike. The values become the instance's start values: they
 //! are set after the model's own defaults at instantiation and again at
 //! `fmi2Reset`, and `fmi2GetReal` returns them before any set-up call.
 //!
@@ -34,6 +43,7 @@
 use crate::model::Model;
 use fmi2_description::{check_set, Causality, Kind, Value, Variable};
 use std::path::Path;
+use uuid::Uuid;
 
 /// The file's name in the resources folder.
 pub const FILE_NAME: &str = "start_values.toml";
@@ -54,6 +64,13 @@ pub struct StartValues {
 /// `Err` (the message names the line) when there is one that is not right for
 /// this binary.
 pub fn load<M: Model>(resource_dir: &Path) -> Result<Option<StartValues>, String> {
+    load_for::<M>(resource_dir, M::GUID)
+}
+
+/// [`load`] for a binary whose own identity is `own_id` instead of
+/// `M::GUID` (the FMI 3.0 layer: its instantiation token): the file's
+/// `base_guid` must be `own_id`, its `guid` another.
+pub fn load_for<M: Model>(resource_dir: &Path, own_id: &str) -> Result<Option<StartValues>, String> {
     let path = resource_dir.join(FILE_NAME);
     let meta = match std::fs::metadata(&path) {
         Ok(m) => m,
@@ -68,7 +85,7 @@ pub fn load<M: Model>(resource_dir: &Path) -> Result<Option<StartValues>, String
     }
     let bytes = std::fs::read(&path).map_err(|e| format!("cannot read it: {e}"))?;
     let text = std::str::from_utf8(&bytes).map_err(|e| format!("is not UTF-8 text ({e})"))?;
-    parse::<M>(text).map(Some)
+    parse_for::<M>(text, own_id).map(Some)
 }
 
 /// A raw value as written.
@@ -122,6 +139,12 @@ fn is_key(k: &str) -> bool {
 
 /// Parse and check a start-value file for model `M` (see the module doc).
 pub fn parse<M: Model>(text: &str) -> Result<StartValues, String> {
+    parse_for::<M>(text, M::GUID)
+}
+
+/// [`parse`] against `own_id`, the identity of the binary reading the file
+/// (see [`load_for`]).
+pub fn parse_for<M: Model>(text: &str, own_id: &str) -> Result<StartValues, String> {
     let (mut format, mut guid, mut base_guid) = (None, None, None);
     let mut in_table = false;
     let mut seen_table = false;
@@ -201,15 +224,50 @@ pub fn parse<M: Model>(text: &str) -> Result<StartValues, String> {
     }
     let guid = guid.ok_or("no guid (the GUID of the calibrated modelDescription.xml)")?;
     let base = base_guid.ok_or("no base_guid (the GUID of the binary the values are for)")?;
-    if base != M::GUID {
+    if base != own_id {
         return Err(format!(
-            "written for the binary with GUID {base}, but this binary's GUID is {}: the start values may not fit \
-             its variable table (export the calibrated FMU again from this FMU)",
-            M::GUID
+            "written for the binary with GUID {base}, but this binary's GUID is {own_id}: the start values may not fit \
+             its variable table (export the calibrated FMU again from this FMU)"
         ));
     }
-    if guid == M::GUID {
+    if guid == own_id {
         return Err("its guid is the binary's own GUID: a calibrated modelDescription.xml has a GUID of its own".into());
     }
+    check_values_guid(&guid, &base, &values)?;
     Ok(StartValues { guid, values })
+}
+
+/// The file's `guid` is the one its values give (see the module doc).
+fn check_values_guid(guid: &str, base: &str, values: &[(&'static Variable, Value)]) -> Result<(), String> {
+    let want = values_guid(base, values);
+    if guid != want {
+        return Err(format!(
+            "its values give the GUID {want}, but its guid is {guid}: a start value was changed after the export (the GUID covers every value, to the last bit); export the calibrated FMU again"
+        ));
+    }
+    Ok(())
+}
+
+/// The canonical text of start values: one line `name=r:<the 16 hex digits of the
+/// f64's bits>`, `name=i:<decimal>` or `name=b:true|false` per value, each ending in
+/// `\n`, the lines sorted (bytewise).
+pub fn canonical(values: &[(&Variable, Value)]) -> String {
+    let mut lines: Vec<String> = values
+        .iter()
+        .map(|(var, v)| match v {
+            Value::Real(x) => format!("{}=r:{:016x}\n", var.name, x.to_bits()),
+            Value::Integer(i) => format!("{}=i:{i}\n", var.name),
+            Value::Boolean(b) => format!("{}=b:{b}\n", var.name),
+        })
+        .collect();
+    lines.sort();
+    lines.concat()
+}
+
+/// The GUID of a calibrated FMU whose binary has the GUID `base_guid` and whose start
+/// values are `values`: UUID v5(namespace, [`canonical`]`(values)`), the namespace
+/// UUID v5(URL, `urn:tvharness:start-values:<base_guid>`); braced, as GUIDs are written.
+pub fn values_guid(base_guid: &str, values: &[(&Variable, Value)]) -> String {
+    let ns = Uuid::new_v5(&Uuid::NAMESPACE_URL, format!("urn:tvharness:start-values:{base_guid}").as_bytes());
+    Uuid::new_v5(&ns, canonical(values).as_bytes()).braced().to_string()
 }

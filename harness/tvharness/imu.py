@@ -50,6 +50,8 @@ def detect_stationary(t, acc, gyro=None, min_duration=0.2, k=6.0, floor_acc=0.05
     Returns (t_start, t_end).
     """
     t = np.asarray(t)
+    if len(t) < 10:
+        raise ValueError(f"the IMU log has {len(t)} samples: too few to find a rest window (at least 10)")
     n0 = max(int(np.searchsorted(t, t[0] + min_duration)), 5)
     chans = [(np.asarray(c), floor_acc) for c in acc]
     if gyro is not None:
@@ -101,6 +103,9 @@ def _lowpass(t, x, fc):
         raise ValueError(f"low-pass cut-off {fc:g} Hz must be above 0 and below the Nyquist frequency "
                          f"{fs / 2:.4g} Hz (half the {fs:.4g} Hz median sample rate)")
     tu = np.arange(t[0], t[-1] + dt / 2, dt)
+    if len(tu) < 10:  # sosfiltfilt pads 3 x 3 samples on each side of a 2nd-order filter
+        raise ValueError(f"the IMU log is too short for the {fc:g}-Hz low-pass filter ({len(tu)} samples on its "
+                         "grid; at least 10)")
     xu = np.interp(tu, t, x)
     sos = butter(2, fc / (fs / 2), output="sos")
     return np.interp(t, tu, sosfiltfilt(sos, xu))

@@ -21,8 +21,8 @@ import numpy as np
 
 from ..errors import FmuError, InputError
 from ..fmu import BadFmuError, CaseTimeout, FmuRunner, describe, plan
-from ..sweep.execute import DaskPool, LocalPool, connect, file_sha
-from ..sweep.scratch import Scratch
+from ..sweep.execute import DaskPool, LocalPool, close_client, connect, file_sha
+from ..scratch import Scratch
 
 
 @dataclass
@@ -128,7 +128,7 @@ class Evaluator:
             # this process's own instance: checks the FMU now, runs the tasks with workers=0
             self._runner = self.job.make_runner(self.fmu, unzip, True, description)
         except BaseException:
-            self.close()
+            self.close_all()  # the scratch folder too: a refused calibration leaves nothing
             raise
 
     def run(self, tasks) -> list:
@@ -173,10 +173,7 @@ class Evaluator:
             self._pool.close(graceful)
             self._pool = None
         if self._client is not None:
-            try:
-                self._client.close()
-            except Exception:  # noqa: BLE001
-                pass
+            close_client(self._client)
             self._client = self._dask = None
 
     def close_all(self) -> None:
