@@ -233,7 +233,7 @@ def test_the_default_objective_fits_the_currents_when_the_fmu_computes_them(tmp_
     spec = load_spec(p)
     complete_defaults(spec, {"yaw_rate", "currents"}, fmu_outputs=("yaw_rate", "current_L", "current_R"),
                       fmu_parameters=("mu_x", "k_t", "I_0"))
-    assert spec.objective == {"yaw_rate": 1.0, "currents": 0.1}
+    assert spec.objective == {"yaw_rate": 1.0, "currents": 0.03}
     assert spec.names() == list(DEFAULT_FREE) + ["mu_x", "k_t", "I_0"]
     spec = load_spec(p)
     complete_defaults(spec, {"yaw_rate", "currents"}, fmu_outputs=("yaw_rate", "F_TL", "F_TR"))

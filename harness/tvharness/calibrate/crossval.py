@@ -29,7 +29,7 @@ from ..experiment import input_files, load_experiment
 from ..fmu import BadFmuError, FmuRunner, check_fmu, describe
 from ..outdir import check_out, write_folder
 from ..sweep.execute import DaskPool, LocalPool, connect, file_sha
-from ..sweep.scratch import Scratch
+from ..scratch import Scratch
 from . import data as cdata
 from .cvreport import medians, summarise, write_crossval  # noqa: F401 (medians: re-exported)
 from .evaluate import InProcess

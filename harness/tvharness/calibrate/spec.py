@@ -87,10 +87,11 @@ DEFAULT_FREE_DRIVETRAIN = ("k_t", "I_0")
 #: the FMU's outputs of the motor currents (when it has them, the objective's currents are these)
 CURRENT_OUTPUTS = ("current_L", "current_R")
 #: the default objective when the FMU has current outputs and the training runs measured currents:
-#: yaw rate and both currents (scales 0.1 rad/s and 2 A), the currents at weight 0.1: the leave-one-run-out
+#: yaw rate and both currents (scales 0.1 rad/s and 2 A), the currents at weight 0.03: the leave-one-run-out
 #: study of docs/calibrate.md ("Ablation"; at weight 1 the currents' 2-A residuals outweigh the yaw rate's
-#: and the fit trades yaw rate for them: ice's held-out yaw 1.41x B_eff against 0.97x at 0.1)
-DEFAULT_OBJECTIVE_CURRENTS = {"yaw_rate": 1.0, "currents": 0.1}
+#: and the fit trades yaw rate for them: ice's held-out yaw 1.41x B_eff at weight 1, 0.97x at 0.1, 0.96x at
+#: 0.03; the held-out currents hardly change, 0.94x/0.90x/0.91x the regression's)
+DEFAULT_OBJECTIVE_CURRENTS = {"yaw_rate": 1.0, "currents": 0.03}
 #: the terrain's parameters: one value per terrain in a multi-terrain calibration (the others,
 #: the vehicle's, are shared across the terrains unless the definition's `shared` says otherwise)
 TERRAIN_PARAMETERS = ("mu_y", "k_y", "phi", "k", "mu_x", "c")
