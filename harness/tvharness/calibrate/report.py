@@ -24,7 +24,7 @@ from .spec import SIGNALS
 
 SUMMARY_FORMAT = "tvharness-calibration/1"
 #: the target of issue 10: held-out yaw-rate RMSE of the calibrated FMU <= this x B_eff's (median)
-TARGET_RATIO = 0.9
+TARGET_RATIO = 0.8  # issue 16: held-out yaw-rate RMSE <= 0.8 x B_eff
 METRIC_HEADS = {"rmse_yaw_rate": "yaw-rate RMSE [rad/s]", "rmse_heading": "heading RMSE [rad]",
                 "final_heading_error": "final heading error [rad]", "rmse_ay": "a_y RMSE [m/s²]",
                 "rmse_current": "current RMSE [A]", "r2_current": "current R²"}

@@ -19,6 +19,8 @@ import math
 import statistics
 from pathlib import Path
 
+from .report import TARGET_RATIO
+
 MODELS = (("kinematic", "B"), ("B_eff", "B_eff"), ("ICR", "ICR"), ("FMU default", "FMU default"),
           ("FMU calibrated", "FMU calibrated"))
 
@@ -59,13 +61,13 @@ def row(folder: Path) -> dict:
 
 def markdown(rows) -> str:
     h = ["| terrain | runs train / held out | B | B_eff | ICR | FMU default | FMU calibrated | calibrated / B_eff "
-         "(target <= 0.9) | B_eff refitted on each held-out run (oracle) / its ratio | current R² per run (median) / pooled | no dead zone | fit | wall |",
+         "(target <= 0.8) | B_eff refitted on each held-out run (oracle) / its ratio | current R² per run (median) / pooled | no dead zone | fit | wall |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         f = lambda x, n=4: "–" if not math.isfinite(x) else f"{x:.{n}f}"  # noqa: E731
         h.append(f"| {r['terrain']} | {r['train']} / {r['held_out']} | " +
                  " | ".join(f(r[k]) for _, k in MODELS) +
-                 f" | {f(r['ratio'], 2)} ({'met' if r['ratio'] <= 0.9 else '**not met**'}) | "
+                 f" | {f(r['ratio'], 2)} ({'met' if r['ratio'] <= TARGET_RATIO else '**not met**'}) | "
                  f"{f(r['oracle'])} / {f(r['oracle'] / r['B_eff'] if r['B_eff'] > 0 else math.nan, 2)} | "
                  f"{f(r['r2'], 2)} / {f(r['r2_pooled'], 2)} | "
                  f"{'yes' if r['no_dead_zone'] else '**no**'} | {r['status']} | {r['wall_s']:.0f} s |")
