@@ -18,7 +18,9 @@ import pytest
 from tvh_helpers import REPO, built_fmu, fmu_path  # noqa: F401 (fixture)
 
 DATA = REPO / "data" / "borealtc"
-TRAIN, TEST = "sandy_loam_09a", "sandy_loam_09b"
+# flooring 02 (25 s: turns and a pivot) identifies mu_y and k_y both; one steady turn (sandy loam 09a) would
+# leave them UNIDENTIFIED (one combination of the two sets a steady yaw rate): fixed, the cost unchanged
+TRAIN, TEST = "flooring_02", "sandy_loam_09b"
 
 
 def tv(*args, cwd):
@@ -44,9 +46,12 @@ def runs(tmp_path_factory):
     return d
 
 
+# yaw rate only (the default objective adds the currents, and k_t and I_0 to the free parameters: slower)
 SMALL = f'''experiments = ["{TRAIN}.json"]
 test = ["{TEST}.json"]
 parameters = ["mu_y", "k_y"]
+[objective]
+yaw_rate = 1.0
 [fit]
 starts = 1
 max_nfev = 12
@@ -82,6 +87,19 @@ def test_small_calibration_improves_and_writes_a_reproducible_parameter_file(cal
     for k in ("V0", "X0", "Y0", "psi0"):
         assert k not in p
     assert "<html" in (out / "report.html").read_text()[:500].lower()
+    # every free parameter is identified (a profile interval around its value, inside its bounds) or
+    # unidentified (fixed at its prior median, no estimate); the status counts them
+    n_ok = 0
+    for name, p in s["parameters"].items():
+        if p["status"] == "identified":
+            n_ok += 1
+            lo, hi = p["ci95"]
+            assert p["bounds"][0] <= lo <= p["value"] <= hi <= p["bounds"][1], (name, p)
+            assert pf["fitted"][name]["ci95"] == [lo, hi]
+        else:
+            assert p["status"] == "unidentified" and "ci95" not in p and p["data_ci95"][1] / p["data_ci95"][0] > 1
+            assert pf["parameters"][name] == p["value"] and p["fixed_at"] == "its prior median"
+    assert s["status"] == ("converged" if n_ok == 2 else f"identified {n_ok} of 2") or s["fit_status"] != "converged"
 
 
 def test_validate_with_params_and_baselines(calibrated, runs, fmu_path):
@@ -118,10 +136,12 @@ def test_the_multi_start_table_shows_where_each_start_ended(runs, fmu_path):
     assert len(starts) == 2 and all(set(st["end"]) == {"mu_y", "k_y"} for st in starts)
     assert all(st["end"] != st["start"] for st in starts)  # each start moved
     best = min(starts, key=lambda st: st["cost"])
-    fitted = {k: v["value"] for k, v in s["parameters"].items()}
-    # the result is the best point evaluated: the best start's end, or a point of its last Jacobian
-    # (one forward-difference step away, 1 % in log space)
-    assert best["end"] == pytest.approx(fitted, rel=0.011)
+    fitted = {k: v["value"] for k, v in s["parameters"].items() if v["status"] == "identified"}
+    # the result is the best point evaluated: the best start's end (or, after refits -- the prior's
+    # weight estimated, an unidentified parameter fixed -- the last refit's end), or a point of its last
+    # Jacobian (one forward-difference step away, 1 % in log space)
+    end = s["refits"][-1]["end"] if s["refits"] else best["end"]
+    assert fitted and {k: end[k] for k in fitted} == pytest.approx(fitted, rel=0.011)
     page = (runs / "two" / "report.html").read_text()
     table = page.split("<h3>Starts</h3>", 1)[1].split("</table>", 1)[0]
     assert "<th>end point</th>" in table and "(best)" in table
@@ -208,7 +228,7 @@ def test_logs_that_do_not_overlap(runs, fmu_path):
 
 def test_a_fit_that_does_not_converge_saves_the_best_point_and_exits_1(runs, fmu_path):
     r, d = _bad(runs, fmu_path, "nfev", f'experiments = ["{TRAIN}.json"]\nparameters = ["mu_y"]\n'
-                                        '[fit]\nstarts = 1\nmax_nfev = 1\n')
+                                        '[objective]\nyaw_rate = 1.0\n[fit]\nstarts = 1\nmax_nfev = 1\n')
     assert r.returncode == 1, r.stderr
     assert "did not converge" in r.stderr and "best point is saved" in r.stderr
     pf = tomllib.loads((d / "cal" / "params.toml").read_text())

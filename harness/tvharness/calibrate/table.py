@@ -19,6 +19,8 @@ import math
 import statistics
 from pathlib import Path
 
+from .report import TARGET_RATIO
+
 MODELS = (("kinematic", "B"), ("B_eff", "B_eff"), ("ICR", "ICR"), ("FMU default", "FMU default"),
           ("FMU calibrated", "FMU calibrated"))
 
@@ -26,6 +28,21 @@ MODELS = (("kinematic", "B"), ("B_eff", "B_eff"), ("ICR", "ICR"), ("FMU default"
 def _median(xs):
     xs = [x for x in xs if x is not None and math.isfinite(x)]  # null in summary.json: no such signal
     return statistics.median(xs) if xs else math.nan
+
+
+def rows(folder: Path) -> list[dict]:
+    """The rows of one calibration folder: one, or one per terrain of a multi-terrain calibration
+    (its terrains' sub-folders, named ``<folder>/<terrain>``)."""
+    s = json.loads((Path(folder) / "summary.json").read_text())
+    if "terrains" not in s:
+        return [row(Path(folder))]
+    out = []
+    for t in s["terrains"]:
+        r = row(Path(folder) / t["folder"])
+        r["terrain"] = f"{Path(folder).name}/{t['name']}"
+        r["wall_s"] = s["wall_s"]
+        out.append(r)
+    return out
 
 
 def row(folder: Path) -> dict:
@@ -44,13 +61,13 @@ def row(folder: Path) -> dict:
 
 def markdown(rows) -> str:
     h = ["| terrain | runs train / held out | B | B_eff | ICR | FMU default | FMU calibrated | calibrated / B_eff "
-         "(target <= 0.9) | B_eff refitted on each held-out run (oracle) / its ratio | current R² per run (median) / pooled | no dead zone | fit | wall |",
+         "(target <= 0.8) | B_eff refitted on each held-out run (oracle) / its ratio | current R² per run (median) / pooled | no dead zone | fit | wall |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         f = lambda x, n=4: "–" if not math.isfinite(x) else f"{x:.{n}f}"  # noqa: E731
         h.append(f"| {r['terrain']} | {r['train']} / {r['held_out']} | " +
                  " | ".join(f(r[k]) for _, k in MODELS) +
-                 f" | {f(r['ratio'], 2)} ({'met' if r['ratio'] <= 0.9 else '**not met**'}) | "
+                 f" | {f(r['ratio'], 2)} ({'met' if r['ratio'] <= TARGET_RATIO else '**not met**'}) | "
                  f"{f(r['oracle'])} / {f(r['oracle'] / r['B_eff'] if r['B_eff'] > 0 else math.nan, 2)} | "
                  f"{f(r['r2'], 2)} / {f(r['r2_pooled'], 2)} | "
                  f"{'yes' if r['no_dead_zone'] else '**no**'} | {r['status']} | {r['wall_s']:.0f} s |")
@@ -65,4 +82,4 @@ def folders(folder) -> list[Path]:
 def table_text(dirs) -> str:
     """The README's table of the calibrations in ``dirs``, with its caption."""
     return ("Held-out runs only; median over them of the yaw-rate RMSE [rad/s]; every model fitted on "
-            "the training runs only.\n\n" + markdown([row(d) for d in dirs]))
+            "the training runs only.\n\n" + markdown([r for d in dirs for r in rows(d)]))
