@@ -31,3 +31,8 @@ $(OUT)/crossval-multi/table.md: $(OUT)/crossval-multi/$(MULTI_NAME)/summary.json
 	$(PY) -m tvharness crossval-table $(OUT)/crossval-multi --out $@
 
 long-studies: crossval calibrate-multi crossval-multi
+
+# The README's cross-validated table: all 22 BorealTC runs from ../shared (about 1 h; SKIPPED without it)
+.PHONY: crossval-borealtc
+crossval-borealtc: $(RUN)
+	tools/crossval_borealtc.sh $(SHARED)/data/borealtc $(OUT)/crossval-borealtc
