@@ -690,7 +690,11 @@ fn start_values_of_a_calibrated_fmu_are_read_from_the_resource_path() {
     let dir = std::env::temp_dir().join(format!("tv3-resources-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let own = tracked_vehicle_fmi3::INSTANTIATION_TOKEN;
-    let calibrated = "{11111111-2222-5333-8444-555555555555}";
+    // The calibrated FMU's token covers its values (export-fmu's rule, fmi2::start_values::values_guid).
+    use tracked_vehicle_fmi3::fmi3::fmi2::{fmi2_description::Value, start_values::values_guid};
+    let var = |n: &str| <TrackedVehicle as Model>::INFO.variables.iter().find(|v| v.name == n).unwrap();
+    let calibrated = values_guid(own, &[(var("mu_y"), Value::Real(0.61)), (var("lateral_law"), Value::Integer(0))]);
+    let calibrated = calibrated.as_str();
     std::fs::write(
         dir.join("start_values.toml"),
         format!("format = \"tvharness-start-values/1\"\nguid = \"{calibrated}\"\nbase_guid = \"{own}\"\n\n[start_values]\nmu_y = 0.61\nlateral_law = 0\n"),
