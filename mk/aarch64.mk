@@ -14,6 +14,10 @@ AARCH64_TARGET := aarch64-unknown-linux-gnu
 AARCH64_SO     := target/aarch64/$(AARCH64_TARGET)/release/libtracked_vehicle.so
 AARCH64_CHECK  := tools/aarch64/install-toolchain.sh --check
 AARCH64_TEST   := target/aarch64/qemu-test
+# The FMI 3.0 check: a copy of the FMI 3.0 FMU packaged with aarch64-linux
+# (its rule is in mk/fmi3.mk, beside the library's), and its scratch folder.
+AARCH64_FMI3_TEST := target/aarch64/qemu-test-fmi3
+AARCH64_FMI3_FMU  := $(AARCH64_FMI3_TEST)/fmu/TrackedVehicle.fmu
 
 .PHONY: aarch64 aarch64-toolchain aarch64-sysdeps test-aarch64 dist
 
@@ -55,10 +59,16 @@ $(AARCH64_SO): $(RUST_SOURCES) tools/aarch64/build-so.sh
 # The aarch64 library under qemu-aarch64 against the x86_64 one of $(FMU):
 # the paper's three manoeuvres and stop-and-go with both solvers, FMU states,
 # Reset, misuse and resource URIs (tests/aarch64/run_qemu_test.py, about 5 s
-# after the builds); then the ELF checks of tests/test_aarch64.py on it.
+# after the builds); the same for FMI 3.0 on the FMU packaged with
+# aarch64-linux (tests/aarch64/run_qemu_fmi3.py; the FMI 3.0 library is the
+# cost, built in a sub-make, which sees a toolchain installed by this make);
+# then the ELF checks of tests/test_aarch64.py on both.
 test: test-aarch64
 test-aarch64: aarch64 $(FMU) venv
 	@if [ "$(AARCH64)" != no ] && $(AARCH64_CHECK) >/dev/null; then \
 	  $(PYTHON3) tests/aarch64/run_qemu_test.py --fmu $(FMU) --so $(AARCH64_SO) --work $(AARCH64_TEST) && \
-	  TV_FMU=$(abspath $(FMU)) TV_AARCH64_SO=$(abspath $(AARCH64_SO)) $(PY) -m pytest -q -rs tests/test_aarch64.py; \
+	  $(MAKE) --no-print-directory $(AARCH64_FMI3_FMU) && \
+	  $(PYTHON3) tests/aarch64/run_qemu_fmi3.py --fmu $(AARCH64_FMI3_FMU) --work $(AARCH64_FMI3_TEST) && \
+	  TV_FMU=$(abspath $(FMU)) TV_AARCH64_SO=$(abspath $(AARCH64_SO)) TV_AARCH64_FMI3_FMU=$(abspath $(AARCH64_FMI3_FMU)) \
+	    $(PY) -m pytest -q -rs tests/test_aarch64.py; \
 	else echo "test-aarch64: SKIPPED ($(if $(filter no,$(AARCH64)),AARCH64=no,no aarch64 toolchain: see aarch64 above))"; fi

@@ -26,6 +26,11 @@ FMI3_DIST_BINARIES += aarch64-linux=$(FMI3_AARCH64_SO)
 $(FMI3_AARCH64_SO): $(RUST_SOURCES) $(FMI3_SOURCES) tools/aarch64/build-so.sh
 	tools/aarch64/build-so.sh tracked_vehicle_fmi3 3
 	@touch $@
+# The FMU of make test-aarch64's FMI 3.0 check (mk/aarch64.mk): x86_64-linux and aarch64-linux,
+# without the reference results (the check does not read them).
+$(AARCH64_FMI3_FMU): $(FMI3_FMU) $(FMI3_AARCH64_SO)
+	@mkdir -p $(@D)
+	$(PACKAGE_FMU) --fmi-version 3 --out $@ --binary aarch64-linux=$(FMI3_AARCH64_SO)
 endif
 # The prebuilt binaries of the platforms recorded (prerequisites), and those platforms' names.
 FMI3_RECORDED  := $(shell cat $(FMI3_PLATFORMS) 2>/dev/null)

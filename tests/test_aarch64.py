@@ -2,12 +2,13 @@
 load it, read with our own ELF reader (not binutils, which the build script
 uses): an AArch64 shared object exporting exactly what the linux64 binary of
 the FMU exports, needing nothing beyond glibc and libgcc_s, carrying the GUID
-of the FMU's modelDescription.xml; and the qemu runner's refusals.
+of the FMU's modelDescription.xml; the same for binaries/aarch64-linux of the
+FMI 3.0 FMU against its x86_64-linux binary; and the qemu runners' refusals.
 
 The library tests skip when it is not built (no aarch64 toolchain here:
 `make aarch64`, or `make dist`, which installs it); `make test-aarch64` runs
-them on the library it has just built, after the qemu test itself
-(tests/aarch64/run_qemu_test.py).
+them on the library and the FMI 3.0 FMU it has just built, after the qemu
+tests themselves (tests/aarch64/run_qemu_test.py, run_qemu_fmi3.py).
 """
 
 import os
@@ -22,11 +23,16 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests" / "aarch64"))
 sys.path.insert(0, str(ROOT / "tests" / "wine"))
+import run_qemu_fmi3 as rq3  # noqa: E402
 import run_qemu_test as rq  # noqa: E402
+import run_wine_fmi3 as w3  # noqa: E402
 import run_wine_test as rw  # noqa: E402
 
 LINUX = "binaries/linux64/TrackedVehicle.so"
 DEFAULT_SO = ROOT / "target/aarch64/aarch64-unknown-linux-gnu/release/libtracked_vehicle.so"
+# The FMI 3.0 FMU with aarch64-linux: make test-aarch64's copy, else make dist's FMU.
+FMI3_X86, FMI3_ARM = "binaries/x86_64-linux/TrackedVehicle.so", "binaries/aarch64-linux/TrackedVehicle.so"
+FMI3_CANDIDATES = (ROOT / "target/aarch64/qemu-test-fmi3/fmu/TrackedVehicle.fmu", ROOT / "dist/fmi3/TrackedVehicle.fmu")
 EM_X86_64, EM_AARCH64 = 62, 183
 # What every aarch64 Linux with glibc has (Debian, Ubuntu/JetPack, Raspberry Pi OS).
 SYSTEM_LIBS = {"libc.so.6", "libm.so.6", "libgcc_s.so.1", "ld-linux-aarch64.so.1"}
@@ -85,6 +91,18 @@ def aarch64_so():
     return path.read_bytes()
 
 
+@pytest.fixture(scope="module")
+def aarch64_fmi3_fmu():
+    env = os.environ.get("TV_AARCH64_FMI3_FMU")
+    for path in [Path(env)] if env else FMI3_CANDIDATES:
+        if path.is_file():
+            with zipfile.ZipFile(path) as z:
+                if FMI3_ARM in z.namelist():
+                    return path
+    pytest.skip(f"no FMI 3.0 FMU with {FMI3_ARM} at {env or ' or '.join(map(str, FMI3_CANDIDATES))} "
+                "(no aarch64 toolchain here; `make test-aarch64` or `make dist`)")
+
+
 def glibc_tuple(v: str):
     return tuple(int(x) for x in v.removeprefix("GLIBC_").split("."))
 
@@ -106,6 +124,23 @@ def test_aarch64_library_exports_what_linux64_exports_and_needs_only_glibc(aarch
 
 def test_aarch64_library_carries_the_guid_of_the_model_description(aarch64_so, model_description):
     assert model_description.guid.encode() in aarch64_so
+
+
+def test_fmi3_aarch64_binary_exports_what_x86_64_linux_exports_and_needs_only_glibc(aarch64_fmi3_fmu):
+    with zipfile.ZipFile(aarch64_fmi3_fmu) as z:
+        arm, x86 = z.read(FMI3_ARM), z.read(FMI3_X86)
+        token = rq3.ET.fromstring(z.read("modelDescription.xml")).get("instantiationToken")
+    machine, e_type, exports, needed, versions = elf_dynamic(arm)
+    assert machine == EM_AARCH64 and e_type == 3, (machine, e_type)
+    x_machine, _, x_exports, _, _ = elf_dynamic(x86)
+    assert x_machine == EM_X86_64
+    # every function of fmi3Functions.h (3.0.1), nothing else (tools/aarch64/build-so.sh)
+    assert len(exports) == 75 and all(e.startswith("fmi3") for e in exports), sorted(exports)
+    assert exports == x_exports
+    assert needed <= SYSTEM_LIBS, f"the library needs {needed - SYSTEM_LIBS}"
+    glibc = max((v for v in versions if v.startswith("GLIBC_")), key=glibc_tuple)
+    assert glibc_tuple(glibc) <= (2, 34), glibc
+    assert token and token.encode() in arm and token.encode() in x86
 
 
 def test_the_elf_reader_reads_the_linux64_binary_as_nm_does(fmu_path, tmp_path):
@@ -143,6 +178,51 @@ def test_runner_refuses_a_library_that_is_not_aarch64(fmu_path, tmp_path, capsys
 def test_runner_refuses_a_missing_fmu(tmp_path, capsys):
     assert rq.main(["--fmu", str(tmp_path / "none.fmu"), "--work", str(tmp_path / "w")]) == 2
     assert "no FMU at" in capsys.readouterr().err
+
+
+def _fmi3_fmu_without_aarch64(src: Path, dst: Path) -> Path:
+    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
+        for info in zi.infolist():
+            if not info.filename.startswith("binaries/aarch64-linux/"):
+                zo.writestr(info, zi.read(info))
+    return dst
+
+
+def test_fmi3_runner_refuses_an_fmu_without_aarch64_and_a_library_that_is_not_aarch64(
+        aarch64_fmi3_fmu, tmp_path, capsys):
+    fmu = _fmi3_fmu_without_aarch64(aarch64_fmi3_fmu, tmp_path / "x86-only.fmu")
+    work = tmp_path / "work"
+    assert rq3.main(["--fmu", str(fmu), "--work", str(work)]) == 2
+    assert "has no binaries/aarch64-linux/TrackedVehicle.so: package it (make dist) or give the library with --so" \
+        in capsys.readouterr().err
+    x86 = tmp_path / "x86.so"
+    with zipfile.ZipFile(fmu) as z:
+        x86.write_bytes(z.read(FMI3_X86))
+    assert rq3.main(["--fmu", str(fmu), "--so", str(x86), "--work", str(work)]) == 2
+    assert "is not an AArch64 ELF library" in capsys.readouterr().err
+    assert not work.exists()
+
+
+def test_fmi3_runner_refuses_an_fmi2_fmu_and_a_missing_fmu(fmu_path, tmp_path, capsys):
+    work = tmp_path / "work"
+    assert rq3.main(["--fmu", fmu_path, "--work", str(work)]) == 2
+    assert "is not an FMI 3.0 FMU (fmiVersion '2.0')" in capsys.readouterr().err
+    assert rq3.main(["--fmu", str(tmp_path / "none.fmu"), "--work", str(work)]) == 2
+    assert "no FMU at" in capsys.readouterr().err
+    assert not work.exists()
+
+
+def test_fmi3_comparison_names_the_two_platforms_and_the_value():
+    def rec(x, verdict):
+        b = lambda v: struct.pack(">d", v).hex()  # noqa: E731
+        return f"R cs-0 {b(0.01)} {b(x)}\nC cs-0 {verdict} rerun\n"
+    a, b = w3.records(rec(1.0, "ok")), w3.records(rec(1.0 + 1e-9, "FAIL"))
+    problems, values, bitwise, worst, _ = w3.compare(a, b, 1e-12, names=rq3.NAMES)
+    assert (values, bitwise) == (2, 1) and abs(worst[0] - 1e-9 / (1.0 + 1e-9)) < 1e-15, (values, bitwise, worst)
+    assert "aarch64 driver check failed: cs-0 FAIL rerun" in problems, problems
+    assert "cs-0 column 1 at t = 0.01: x86_64 1.0, aarch64 1.000000001" in problems, problems
+    a2 = w3.records(rec(1.0 + 1e-13, "ok"))
+    assert w3.compare(a, a2, 1e-12, names=rq3.NAMES)[0] == []
 
 
 def test_comparison_names_the_two_platforms():

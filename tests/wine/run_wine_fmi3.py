@@ -67,7 +67,10 @@ def as_float(b: int) -> float:
     return struct.unpack("<d", struct.pack("<Q", b))[0]
 
 
-def compare(lin, win, rtol):
+def compare(lin, win, rtol, names=("linux", "windows")):
+    """Problems, values compared, bitwise-equal values, (largest difference,
+    where) and the number of checks of two drivers' records (`names`: the
+    two platforms, for the messages)."""
     (rl, ol), (rw, ow) = lin, win
     problems, values, bitwise, worst = [], 0, 0, (0.0, "")
     if set(rl) != set(rw):
@@ -75,7 +78,7 @@ def compare(lin, win, rtol):
     for case in sorted(set(rl) & set(rw)):
         a, b = rl[case], rw[case]
         if len(a) != len(b):
-            problems.append(f"{case}: {len(a)} rows on linux, {len(b)} on windows")
+            problems.append(f"{case}: {len(a)} rows on {names[0]}, {len(b)} on {names[1]}")
             continue
         scale = [max(max(abs(as_float(r[j])) for r in a + b), 1e-6) for j in range(len(a[0]))]
         for ra, rb in zip(a, b):
@@ -89,12 +92,12 @@ def compare(lin, win, rtol):
                 if d > worst[0]:
                     worst = (d, f"{case} column {j} at t = {as_float(ra[0]):g}")
                 if d > rtol:
-                    problems.append(f"{case} column {j} at t = {as_float(ra[0]):g}: {fx!r} vs {fy!r}")
+                    problems.append(f"{case} column {j} at t = {as_float(ra[0]):g}: {names[0]} {fx!r}, {names[1]} {fy!r}")
     for kind, label in (("S", "statuses"), ("L", "messages"), ("B", "serialized FMU states")):
         if ol.get(kind, []) != ow.get(kind, []):
             diff = [f"{x} | {y}" for x, y in zip(ol.get(kind, []), ow.get(kind, [])) if x != y][:5]
             problems.append(f"{label} differ: {diff or 'in number'}")
-    for name, o in (("linux", ol), ("windows", ow)):
+    for name, o in zip(names, (ol, ow)):
         for c in o.get("C", []):
             if " FAIL " in f" {c} ":
                 problems.append(f"{name} driver check failed: {c}")
