@@ -140,10 +140,11 @@ def _check_platform(opt, f, ver: str) -> None:
 
     here = fmpy.platform if ver == "2.0" else fmpy.platform_tuple
     try:
+        # fmpy names an FMI 3.0 FMU's platforms the FMI 2.0 way too (x86_64-linux -> linux64)
         have = fmpy.supported_platforms(str(f))
     except Exception:  # noqa: BLE001 - a damaged archive: check_fmu has read it, fmpy says why later
         return
-    if here not in have:
+    if here not in have and fmpy.platform not in have:
         raise InputError(f"{opt} {f}: has no binary for this platform, {here} (its binaries: {', '.join(have) or 'none'}): "
                          "the cross-check's reference runs are made here")
 
