@@ -613,43 +613,40 @@ impl<M: Model> Instance<M> {
         })
     }
 
-    pub fn get_int32(&mut self, vrs: &[fmi3ValueReference], out: &mut [fmi3Int32]) -> fmi3Status {
-        self.api("fmi3GetInt32", mask::GET, |i| {
+    /// The scalar getters' one pattern: nValues checked, every value reference
+    /// looked up as `ty` before any is read, then each read by `read`.
+    fn get_each<T>(
+        &mut self,
+        func: &str,
+        ty: Ty,
+        vrs: &[fmi3ValueReference],
+        out: &mut [T],
+        read: impl Fn(&mut M, fmi3ValueReference) -> ModelResult<T>,
+    ) -> fmi3Status {
+        self.api(func, mask::GET, |i| {
             Self::check_n_values(vrs.len(), out.len())?;
             for &r in vrs {
-                Self::lookup(Ty::Int32, r)?;
+                Self::lookup(ty, r)?;
             }
             for (o, &r) in out.iter_mut().zip(vrs) {
-                *o = i.model.get_integer(r).map_err(model_fail)?;
+                *o = read(&mut i.model, r).map_err(model_fail)?;
             }
             Ok(fmi3Status::fmi3OK)
         })
+    }
+
+    pub fn get_int32(&mut self, vrs: &[fmi3ValueReference], out: &mut [fmi3Int32]) -> fmi3Status {
+        self.get_each("fmi3GetInt32", Ty::Int32, vrs, out, |m, r| m.get_integer(r))
     }
 
     /// fmi3GetInt64: the enumerations (FMI 3.0 reads and writes them as Int64).
     pub fn get_int64(&mut self, vrs: &[fmi3ValueReference], out: &mut [fmi3Int64]) -> fmi3Status {
-        self.api("fmi3GetInt64", mask::GET, |i| {
-            Self::check_n_values(vrs.len(), out.len())?;
-            for &r in vrs {
-                Self::lookup(Ty::Int64, r)?;
-            }
-            for (o, &r) in out.iter_mut().zip(vrs) {
-                *o = i.model.get_integer(r).map_err(model_fail)? as i64;
-            }
-            Ok(fmi3Status::fmi3OK)
-        })
+        self.get_each("fmi3GetInt64", Ty::Int64, vrs, out, |m, r| m.get_integer(r).map(i64::from))
     }
 
     pub fn get_boolean(&mut self, vrs: &[fmi3ValueReference], out: &mut [fmi3Boolean]) -> fmi3Status {
-        self.api("fmi3GetBoolean", mask::GET, |i| {
-            Self::check_n_values(vrs.len(), out.len())?;
-            for &r in vrs {
-                Self::lookup(Ty::Boolean, r)?;
-            }
-            for (o, &r) in out.iter_mut().zip(vrs) {
-                *o = if i.model.get_boolean(r).map_err(model_fail)? { fmi3True } else { fmi3False };
-            }
-            Ok(fmi3Status::fmi3OK)
+        self.get_each("fmi3GetBoolean", Ty::Boolean, vrs, out, |m, r| {
+            m.get_boolean(r).map(|b| if b { fmi3True } else { fmi3False })
         })
     }
 
