@@ -9,7 +9,7 @@
 use tracked_vehicle::model::*;
 
 mod common;
-use common::{envelope, grid, Inp};
+use common::{envelope, grid, max_pos_diff, run, Inp};
 
 /// Husky-like parameters (issue 10): m = 50 kg, r = 0.165 m, b = 0.2775 m,
 /// l = 0.256 m, I = 5.95 kg m², A = 0.05 m², k = k_y = 0.025 m.
@@ -110,30 +110,6 @@ fn no_dead_zone_paper_vehicle_at_4_rad_per_s() {
 }
 
 /// Run `t_end` s at communication step `dt`; states every 100 ms.
-fn run(p: Params, o: Options, dt: f64, t_end: f64, inp: Inp) -> Vec<State> {
-    let mut m = TrackedVehicle::with(p, o).unwrap();
-    let n = (t_end / dt).round() as usize;
-    let every = (0.1 / dt).round() as usize;
-    let mut out = vec![];
-    let mut k = 0;
-    m.simulate(dt, n, inp, |m| {
-        k += 1;
-        if k % every == 0 {
-            out.push(m.state)
-        }
-    })
-    .unwrap();
-    out
-}
-
-fn max_pos_diff(a: &[State], b: &[State]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x[0] - y[0]).abs().max((x[1] - y[1]).abs()))
-        .fold(0.0, f64::max)
-}
-
 fn v0_params(v0: f64) -> Params {
     Params {
         v0,

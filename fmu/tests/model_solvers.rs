@@ -10,7 +10,7 @@ use tracked_vehicle::model::rhs::{self, Mode};
 use tracked_vehicle::model::*;
 
 mod common;
-use common::{envelope, grid, Inp};
+use common::{envelope, grid, max_pos_diff, Inp};
 
 /// The paper's Coulomb lateral law (`lateral_law = 0`): these tests were written for it and
 /// keep testing it now that the default is law 1 (law 1 has its own in model_lateral.rs).
@@ -62,14 +62,6 @@ fn final_state(o: Options, v0: f64, omega: [f64; 2]) -> TrackedVehicle {
 }
 
 /// Largest position difference |dX|, |dY| between two sampled runs.
-fn max_pos_diff(a: &[State], b: &[State]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x[0] - y[0]).abs().max((x[1] - y[1]).abs()))
-        .fold(0.0, f64::max)
-}
-
 /// The default solver with its step capped at 1 ms (`h_max = 0.001`): about
 /// 10x the steps of the default cap and an order of magnitude more accurate.
 fn capped_1ms() -> Options {

@@ -11,7 +11,7 @@
 mod ffi;
 mod common;
 
-use common::{envelope, grid, Inp};
+use common::{envelope, grid, max_pos_diff, run, Inp};
 use ffi::*;
 use model_description::vr;
 use tracked_vehicle::model::*;
@@ -45,27 +45,6 @@ fn wheels() -> Options {
 
 fn reference() -> Options {
     Options { rtol: 1e-10, atol: 1e-13, h_max: 1e-4, ..wheels() }
-}
-
-fn run(p: Params, o: Options, dt: f64, t_end: f64, inp: Inp) -> Vec<State> {
-    let mut m = TrackedVehicle::with(p, o).unwrap();
-    let n = (t_end / dt).round() as usize;
-    let every = (0.1 / dt).round() as usize;
-    let mut out = vec![];
-    let mut k = 0;
-    m.simulate(dt, n, inp, |m| {
-        k += 1;
-        if k % every == 0 {
-            out.push(m.state)
-        }
-    })
-    .unwrap();
-    out
-}
-
-fn max_pos_diff(a: &[State], b: &[State]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    a.iter().zip(b).map(|(x, y)| (x[0] - y[0]).abs().max((x[1] - y[1]).abs())).fold(0.0, f64::max)
 }
 
 /// The default solver (h_max 10 ms): within 1e-5 m of the converged

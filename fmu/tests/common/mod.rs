@@ -3,7 +3,33 @@
 //! stop-and-go, standing still).
 #![allow(dead_code)]
 
+use tracked_vehicle::model::{Options, Params, State, TrackedVehicle};
+
 pub type Inp = fn(f64) -> [f64; 2];
+
+/// The state every 0.1 s of a run of `t_end` s at steps of `dt` s.
+pub fn run(p: Params, o: Options, dt: f64, t_end: f64, inp: Inp) -> Vec<State> {
+    let mut m = TrackedVehicle::with(p, o).unwrap();
+    let n = (t_end / dt).round() as usize;
+    let every = (0.1 / dt).round() as usize;
+    let mut out = vec![];
+    let mut k = 0;
+    m.simulate(dt, n, inp, |m| {
+        k += 1;
+        if k % every == 0 {
+            out.push(m.state)
+        }
+    })
+    .unwrap();
+    out
+}
+
+/// The largest difference in X or Y between two runs sampled alike.
+pub fn max_pos_diff(a: &[State], b: &[State]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(x, y)| (x[0] - y[0]).abs().max((x[1] - y[1]).abs())).fold(0.0, f64::max)
+}
+
 
 /// Inputs piecewise constant on a 100 ms grid, so that communication steps of
 /// 1, 10 and 100 ms all see the same input signal.
