@@ -441,6 +441,18 @@ def test_import_a_damaged_time_cell_is_refused_even_with_force(tmp_path, capsys,
     assert not out.exists()
 
 
+@pytest.mark.parametrize("extra, words", [
+    (["--copy", "--imu-decimate", "0"], "--imu-decimate must be an integer from 1 to 10"),
+    (["--copy", "--imu-decimate", "11"], "--imu-decimate must be an integer from 1 to 10"),
+    (["--imu-decimate", "2"], "--imu-decimate needs --copy"),
+])
+def test_import_bad_imu_decimate_is_refused(tmp_path, capsys, extra, words):
+    imu, pro = borealtc_logs(tmp_path / "ICE")
+    out = tmp_path / "out" / "i.json"
+    refused(capsys, "import", "borealtc", imu, pro, "--out", out, *extra, words=[words])
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
 def test_linearize_alias_and_target_that_disagree_are_refused(tmp_path, capsys, fmu):
     refused(capsys, "linearize", "--fmu", fmu, "--at", "u=0.1,vx=0.2", "--out", tmp_path / "l",
             words=["u = 0.1 and vx = 0.2 name the same state"])
